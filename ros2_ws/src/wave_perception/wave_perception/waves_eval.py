@@ -69,6 +69,8 @@ class EvalParams:
     max_angle_deg: float = 5.0  # deg, largest axial angle between detection and truth crest
     min_overlap: float = 0.5  # fraction of the shorter segment that must overlap along the truth line
     max_range_m: float = 20.0  # m, effective range of the rig: crests beyond are not scored
+    min_height_m: float = 0.1  # m, trough-to-crest height of the smallest wave that is scored
+    min_truth_length_px: float = 15.0  # px, shorter visible crest pieces are not scored
     assoc_gate_m: float = 1.0  # m, track <-> truth wave range gate (absolute floor)
     assoc_gate_rel: float = 0.1  # fraction of the truth range, track <-> truth wave range gate
     tti_half_width_s: float = 0.25  # s, half width of the TTI bins
@@ -108,6 +110,7 @@ class Crest:
     wave_id: int = -1
     hides_water: bool = False
     crest_elevation: float = 0.0  # m
+    height: float = math.inf  # m, trough to crest
 
 
 @dataclass(frozen=True)
@@ -176,6 +179,7 @@ class LineScores:
     tp: int = 0
     fp: int = 0
     ignored: int = 0
+    matched_small: int = 0
     n_detections: int = 0
     n_truth: int = 0
     found: int = 0
@@ -204,16 +208,18 @@ class LineScores:
         """
         p = self.params
         self.n_frames += 1
-        in_range = [c.range <= p.max_range_m for c in crests]
+        in_range = [c.range <= p.max_range_m and c.height >= p.min_height_m
+                    and c.seg.length >= p.min_truth_length_px for c in crests]
         found = [False] * len(crests)
         for i, det in enumerate(detections):
             self.n_detections += 1
-            best, best_d, any_match = None, math.inf, False
+            best, best_d, any_match, small = None, math.inf, False, False
             for j, c in enumerate(crests):
                 ok, d = is_match(det, c.seg, p)
                 if not ok:
                     continue
                 any_match = True
+                small |= c.range <= p.max_range_m
                 if in_range[j]:
                     found[j] = True
                     if d < best_d:
@@ -226,7 +232,8 @@ class LineScores:
                     if math.isfinite(r):
                         self.range_rel_errors.append((r - crests[best].range) / crests[best].range)
             elif any_match:
-                self.ignored += 1  # a real crest beyond the effective range
+                self.ignored += 1  # a real crest, but beyond the effective range or below the scored size
+                self.matched_small += int(small)
             else:
                 sea = math.nan if detection_sea_ranges is None else float(detection_sea_ranges[i])
                 if detection_sea_ranges is None or (math.isfinite(sea) and sea <= p.max_range_m):
@@ -270,6 +277,9 @@ class LineScores:
             "n_frames": self.n_frames, "n_truth_crests": self.n_truth,
             "n_truth_crests_hiding": self.n_truth_hiding, "n_detections": self.n_detections,
             "n_true_positive": self.tp, "n_false_positive": self.fp, "n_ignored": self.ignored,
+            "n_matched_small_crest": self.matched_small,
+            "precision_counting_small_crests_false": (self.tp / (self.tp + self.fp + self.matched_small)
+                                                      if self.tp + self.fp + self.matched_small else None),
             "n_range_samples": int(err.size),
             "recall_by_range": {k: (v[1] / v[0] if v[0] else None)
                                 for k, v in sorted(self.truth_bins.items(), key=lambda kv: keyf(kv[0]))},
@@ -473,7 +483,7 @@ def _first(bag: str, topic: str, msgtype):
 
 def _crests(msg) -> list[Crest]:
     return [Crest(Segment(c.u1, c.v1, c.u2, c.v2), float(c.range), int(c.wave_id), bool(c.hides_water),
-                  float(c.crest_elevation)) for c in msg.crests]
+                  float(c.crest_elevation), float(c.height)) for c in msg.crests]
 
 
 def _detector_params(source: str):

@@ -49,7 +49,8 @@ class SeaScenario:
     rate_hz: frame rate; speed: boat speed (m/s); duration: s; t0: s, first frame time;
     seed: random seed of the sea (phases, frequencies, directions).
     boat_length, boat_beam (m), boat_time_constant (s): boat response (boat.py).
-    crest_threshold: m, crest elevation of a truth wave (None: 0.3 hs).
+    crest_threshold: m, crest elevation of a truth wave on the centreline (None: 0.3 hs).
+    crest_min_height: m, smallest trough-to-crest height of a truth crest in the image (None: 0.1 hs).
     start_stamp_ns: ROS time of t = 0.
     """
 
@@ -81,6 +82,7 @@ class SeaScenario:
     boat_beam: float = 0.3
     boat_time_constant: float = 0.3
     crest_threshold: float | None = None
+    crest_min_height: float | None = None
     start_stamp_ns: int = 1_767_225_600_000_000_000
     render: RenderOptions = field(default_factory=RenderOptions)
 
@@ -142,6 +144,8 @@ class SeaScenario:
             bad(f'hs {self.hs} m > 0.78 x depth {self.depth} m: depth-limited breaking')
         if self.crest_threshold is not None and self.crest_threshold <= 0:
             bad(f'crest_threshold must be > 0 m, got {self.crest_threshold}')
+        if self.crest_min_height is not None and self.crest_min_height <= 0:
+            bad(f'crest_min_height must be > 0 m, got {self.crest_min_height}')
 
     @property
     def focal(self) -> float:
@@ -245,7 +249,7 @@ class SeaSimulation:
         self.renderer = StereoRenderer(self.surface, self.rig, sc.render, texture_yaw=heading_world)
         lp = 2 * math.pi / float(wavenumber(2 * math.pi / sc.tp, sc.depth))
         thr = sc.crest_threshold if sc.crest_threshold is not None else max(0.3 * sc.hs, 1e-4)
-        self.renderer.crest_threshold = thr
+        self.renderer.crest_min_height = sc.crest_min_height
         self.centreline = CentrelineCrests(self.surface, (sc.boat_length / 2.0, 0.0), heading_world, sc.speed,
                                            threshold=thr, look_ahead=min(self.renderer.max_range, 60.0),
                                            dx=min(lp / 40.0, 0.25), dt=min(0.05, 1.0 / sc.rate_hz),

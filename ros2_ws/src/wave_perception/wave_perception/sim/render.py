@@ -74,6 +74,34 @@ from .camera import StereoRig, horizon_line, project
 from .surface import SeaSurface
 
 
+CREST_PIECE_TOL_PX = 1.0   # px, largest deviation of a ridge point from its crest piece's straight line
+CREST_MIN_PIECE_PX = 6.0   # px, shortest crest piece reported
+
+
+def _split_polyline(q: np.ndarray, tol: float) -> list[tuple[int, int]]:
+    """Douglas-Peucker: index ranges (a, b), inclusive, of pieces of the ordered points q (N, 2)
+    whose points all lie within tol of the chord q[a] -> q[b]."""
+    out: list[tuple[int, int]] = []
+    stack = [(0, len(q) - 1)]
+    while stack:
+        a, b = stack.pop()
+        if b - a < 2:
+            out.append((a, b))
+            continue
+        d = q[b] - q[a]
+        n = math.hypot(d[0], d[1])
+        r = q[a + 1:b] - q[a]
+        dist = np.abs(r[:, 0] * d[1] - r[:, 1] * d[0]) / n if n > 1e-9 else np.hypot(r[:, 0], r[:, 1])
+        k = int(np.argmax(dist))
+        if dist[k] <= tol:
+            out.append((a, b))
+        else:
+            m = a + 1 + k
+            stack.append((m, b))
+            stack.append((a, m))
+    return sorted(out)
+
+
 @dataclass(frozen=True)
 class RenderOptions:
     """Renderer settings. samples_per_px: march samples per image row of a flat sea (>= 1);
@@ -104,12 +132,14 @@ class RenderOptions:
 
 @dataclass
 class CrestLine:
-    """A crest of the simulated surface seen by the left camera.
+    """A straight piece of a crest of the simulated surface, as the left camera sees it.
 
-    u1, v1, u2, v2: px, endpoints in the left image (clipped to it); range: m, horizontal
-    distance from the left optical centre to the crest midpoint; bearing: rad in base_link
-    (0 ahead, > 0 to port); crest_elevation: m above mean water; height: m, crest minus the
-    mean of the adjacent troughs along the viewing direction; length: m on the sea plane;
+    The crest's ridge (see StereoRenderer._crests) is followed in the image where the left
+    camera sees it; a curved ridge gives several collinear-ish pieces (StereoRenderer._finish_crests).
+    u1, v1, u2, v2: px, endpoints in the left image (u1 <= u2); range: m, horizontal
+    distance from the left optical centre to the piece's middle ridge point; bearing: rad in base_link
+    (0 ahead, > 0 to port); crest_elevation: m above mean water, highest point of the piece; height: m, its
+    crest minus the mean of the adjacent troughs along the viewing direction; length: m on the sea plane;
     shadow_length / shadow_length_other: m of water behind the crest (along the line of
     sight through the midpoint) hidden from the left / the other camera; occluded_px: number
     of occlusion-mask pixels in the 8 px band just beyond the crest in the image;
@@ -132,6 +162,7 @@ class CrestLine:
     hides_from_other: bool
     midpoint_world: tuple[float, float, float] = (0.0, 0.0, 0.0)
     wave_id: int = -1
+    ridge_points: np.ndarray | None = field(default=None, repr=False)   # (N, 4) world x, y, z, height
 
 
 @dataclass
@@ -190,6 +221,8 @@ class StereoRenderer:
         self.texture_yaw = texture_yaw
         c = surface.components
         self.hs = c.hm0 if len(c) else 0.0
+        # m, wavelength of the most energetic component (how far a crest's back face can reach)
+        self.peak_wavelength = float(2 * math.pi / max(c.k[int(np.argmax(c.amplitude))], 1e-6)) if len(c) else 10.0
         f = rig.focal_px
         if options.max_range is not None:
             self.max_range = float(options.max_range)
@@ -200,7 +233,7 @@ class StereoRenderer:
         else:
             self.spacing0 = self._spacing_from_spectrum()
         self.tile = _make_tile(options.texture_seed)
-        self.crest_threshold: float | None = None   # m; None: 0.3 hs (set by SeaSimulation)
+        self.crest_min_height: float | None = None   # m, smallest crest of the truth; None: 0.1 hs
         self.r_ref = 0.25  # m, range of texture octave 0
         self._sun = np.array([math.cos(math.radians(options.sun_elevation_deg)) * math.cos(math.radians(options.sun_azimuth_deg)),
                               math.cos(math.radians(options.sun_elevation_deg)) * math.sin(math.radians(options.sun_azimuth_deg)),
@@ -332,8 +365,7 @@ class StereoRenderer:
         occl, oof = self._occlusion(disp, depth, depth_r)
         hz = horizon_line(rig.K, R_wc)
         res = StereoRender(left, right, disp, depth, depth_r, occl, oof, outs[0][1] > 0.5, hz)
-        self._count_occluded(crests, occl)
-        res.crests = crests
+        res.crests = self._finish_crests(crests, C_left, C_right, R_wc, depth, occl)
         return res
 
     def _render_camera(self, t: float, C: np.ndarray, canvas, grid: dict, R_wl: np.ndarray, centre: np.ndarray,
@@ -506,16 +538,24 @@ class StereoRenderer:
     # ------------------------------------------------------------------ crests
     def _crests(self, t: float, grid: dict, C_left: np.ndarray, C_right: np.ndarray, R_wc: np.ndarray,
                 boat_yaw: float) -> list[CrestLine]:
-        """Crest lines of the grid (occluded_px / hides_from_other are filled in by _count_occluded)."""
+        """Crest ridges of the grid with their ridge points projected into the left image.
+
+        A ridge point is a local maximum of eta along the horizontal viewing axis (grid x), above
+        the mean level, whose trough-to-crest height along that axis (troughs: the lowest points on
+        either side before a higher crest, _kernels.crest_height) is >= crest_min_height;
+        ridge points 8-connected on the grid form one crest. Positions are refined to sub-cell accuracy by a parabola through three samples. The image segments
+        are made after rendering (_finish_crests), where the depth map tells which ridge points
+        the left camera sees; until then each CrestLine holds its ridge points only.
+        """
         if self.hs <= 0:
             return []
         eta = grid['eta']
         sp = grid['dxs']
-        thr = self.crest_threshold if self.crest_threshold is not None else 0.3 * self.hs
+        min_h = self.crest_min_height if self.crest_min_height is not None else 0.1 * self.hs
         crest_range = min(self.max_range, 60.0)
-        mid = eta[:, 1:-1]
-        mask = np.zeros_like(eta, dtype=bool)
-        mask[:, 1:-1] = (mid > eta[:, :-2]) & (mid >= eta[:, 2:]) & (mid >= thr)
+        local_h = np.empty(eta.shape, np.float32)
+        _k.crest_height(np.ascontiguousarray(eta, dtype=np.float32), local_h)
+        mask = (local_h >= min_h) & (eta > 0.0)
         # visible wedge only (ahead, inside the lateral field, within max range)
         xs = grid['xs0'] + sp * np.arange(grid['nx'])
         ys = grid['ys0'] + sp * np.arange(grid['ny'])
@@ -529,74 +569,151 @@ class StereoRenderer:
         mask &= absY < X * grid['smax']
         if not mask.any():
             return []
-        # 3x3 binary dilation (outside counts as empty, like ndimage.binary_dilation)
-        grown = cv2.dilate(mask.view(np.uint8), np.ones((3, 3), np.uint8)).view(bool)
-        lab, nlab = ndimage.label(grown & (eta >= thr))
-        lab = np.where(mask, lab, 0)
-        rig = self.rig
-        K = rig.K
+        lab, nlab = ndimage.label(mask, structure=np.ones((3, 3), bool))
         yaw = grid['yaw']
         ef = np.array([math.cos(yaw), math.sin(yaw)])
         el = np.array([-math.sin(yaw), math.cos(yaw)])
         ox, oy = grid['origin']
         out: list[CrestLine] = []
-        objs = ndimage.find_objects(lab)
-        for li, slc in enumerate(objs, start=1):
+        for li, slc in enumerate(ndimage.find_objects(lab), start=1):
             if slc is None:
                 continue
-            sub = lab[slc] == li
-            iy, ix = np.nonzero(sub)
+            iy, ix = np.nonzero(lab[slc] == li)
             if len(iy) < 4:
                 continue
             iy = iy + slc[0].start
             ix = ix + slc[1].start
-            lx, ly = xs[ix], ys[iy]
+            # one ridge point per grid row (the highest): the crest as a function of the lateral
+            # coordinate, ordered along it
+            order = np.lexsort((-eta[iy, ix], iy))
+            iy, ix = iy[order], ix[order]
+            first = np.r_[True, iy[1:] != iy[:-1]]
+            iy, ix = iy[first], ix[first]
+            if len(iy) < 4 or (iy[-1] - iy[0]) * sp < max(4 * sp, 1.0):
+                continue
+            y0, y1, y2 = eta[iy, ix - 1], eta[iy, ix], eta[iy, ix + 1]
+            den = y0 - 2 * y1 + y2
+            off = np.where(den < 0, 0.5 * (y0 - y2) / np.where(den < 0, den, -1.0), 0.0)
+            lx = xs[ix] + off * sp
+            ly = ys[iy]
+            wz = y1 - 0.25 * (y0 - y2) * off
             wx = ox + lx * ef[0] + ly * el[0]
             wy = oy + lx * ef[1] + ly * el[1]
-            pts = np.stack([wx, wy], axis=1)
-            cen = pts.mean(axis=0)
-            _, _, vt = np.linalg.svd(pts - cen, full_matrices=False)
-            dirv = vt[0]
-            proj = (pts - cen) @ dirv
-            length = float(proj.max() - proj.min())
-            if length < max(4 * sp, 1.0):
-                continue
-            e1 = cen + proj.min() * dirv
-            e2 = cen + proj.max() * dirv
-            vals = eta[iy, ix]
-            crest_el = float(vals.max())
-            z1 = float(self.surface.elevation(e1[0], e1[1], t))
-            z2 = float(self.surface.elevation(e2[0], e2[1], t))
-            zc = float(self.surface.elevation(cen[0], cen[1], t))
-            seg = self._clip_segment(K, R_wc, C_left, np.array([*e1, z1]), np.array([*e2, z2]))
-            if seg is None:
-                continue
-            # trough-to-crest height along the viewing axis in the grid column of the best point
-            j = int(np.argmax(vals))
-            row = eta[iy[j]]
-            lo = ix[j]
-            while lo > 0 and row[lo - 1] <= row[lo]:
-                lo -= 1
-            hi = ix[j]
-            while hi < len(row) - 1 and row[hi + 1] <= row[hi]:
-                hi += 1
-            height = float(crest_el - 0.5 * (row[lo] + row[hi]))
-            dxy = cen - C_left[:2]
-            rng = float(np.hypot(*dxy))
-            cb, sb = math.cos(boat_yaw), math.sin(boat_yaw)
-            bearing = math.atan2(-sb * dxy[0] + cb * dxy[1], cb * dxy[0] + sb * dxy[1])
-            sh_l = self._shadow(grid, C_left, cen, zc)
-            sh_o = self._shadow(grid, C_right, cen, zc)
-            (u1, v1), (u2, v2) = seg
-            out.append(CrestLine(float(u1), float(v1), float(u2), float(v2), rng, bearing, crest_el, height, length,
-                                 sh_l, sh_o, 0, False, (float(cen[0]), float(cen[1]), zc)))
-        return sorted(out, key=lambda c: c.range)
+            ex, ey, ez = self._visible_edge(grid, C_left, wx, wy, wz)
+            pts = np.stack([ex, ey, ez, local_h[iy, ix], wx, wy, wz], axis=1)
+            c = CrestLine(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(wz.max()), float(local_h[iy, ix].max()),
+                          float(np.hypot(wx[-1] - wx[0], wy[-1] - wy[0])), math.nan, math.nan, 0, False)
+            c.ridge_points = pts
+            out.append(c)
+        self._crest_grid = grid
+        self._crest_yaw = boat_yaw
+        return out
 
-    def _count_occluded(self, crests: list[CrestLine], occl: np.ndarray) -> None:
-        """Set occluded_px and hides_from_other of each crest from the occlusion mask."""
+    def _visible_edge(self, grid: dict, C: np.ndarray, wx: np.ndarray, wy: np.ndarray, wz: np.ndarray):
+        """World points (x, y, z) of the crest's upper edge in the image of the camera at C, for
+        ridge points (wx, wy, wz) (m, world).
+
+        Beyond the ridge, along the camera's horizontal line of sight, the back face stays in view
+        while it falls away more slowly than the ray: the visible edge (the silhouette, where the
+        crest hides the water behind it) is the point of the back face, up to the next trough,
+        whose line of sight from C passes above the water that follows (that water is hidden). If
+        no water up to the trough is hidden, the crest hides nothing and its edge in the image is
+        the ridge itself. The trough is the lowest point before the surface rises above the crest
+        again.
+        """
+        d = np.stack([wx - C[0], wy - C[1]], axis=1)
+        r0 = np.hypot(d[:, 0], d[:, 1])
+        d /= np.maximum(r0, 1e-9)[:, None]
+        ds = 0.5 * grid['dxs']
+        reach = max(0.5 * self.peak_wavelength, 4.0 * grid['dxs'])
+        steps = np.arange(0.0, reach + ds, ds)
+        px = wx[:, None] + d[:, 0:1] * steps[None, :]
+        py = wy[:, None] + d[:, 1:2] * steps[None, :]
+        yaw = grid['yaw']
+        rx, ry = px - grid['origin'][0], py - grid['origin'][1]
+        gx = (rx * math.cos(yaw) + ry * math.sin(yaw) - grid['xs0']) / grid['dxs']
+        gy = (-rx * math.sin(yaw) + ry * math.cos(yaw) - grid['ys0']) / grid['dxs']
+        e = ndimage.map_coordinates(grid['eta'], [gy, gx], order=1, mode='nearest')
+        e[:, 0] = wz
+        # the back face ends at the trough: the lowest point before the surface rises above the
+        # crest again (ripples on the way do not end it)
+        higher = e[:, 1:] > wz[:, None]
+        stop = np.where(higher.any(axis=1), np.argmax(higher, axis=1) + 1, len(steps))
+        k = np.arange(len(steps))[None, :]
+        end = np.argmin(np.where(k < stop[:, None], e, np.inf), axis=1)
+        tan_el = (e - C[2]) / (r0[:, None] + steps[None, :])
+        tan_el = np.where(k <= end[:, None], tan_el, -np.inf)
+        # a sample below the highest line of sight so far is hidden; the silhouette is the sample
+        # that line of sight touches, before the first hidden one
+        run_max = np.maximum.accumulate(tan_el, axis=1)
+        hidden = (tan_el < run_max - 1e-6) & (k <= end[:, None])
+        first_hidden = np.where(hidden.any(axis=1), np.argmax(hidden, axis=1), 0)
+        best = np.argmax(np.where(k < first_hidden[:, None], tan_el, -np.inf), axis=1)
+        best = np.where(first_hidden > 0, best, 0)      # nothing hidden: the edge is the ridge
+        i = np.arange(len(wx))
+        return px[i, best], py[i, best], e[i, best]
+
+    def _finish_crests(self, crests: list[CrestLine], C_left: np.ndarray, C_right: np.ndarray, R_wc: np.ndarray,
+                       depth: np.ndarray, occl: np.ndarray) -> list[CrestLine]:
+        """Image segments of the visible parts of each ridge (one CrestLine per straight piece).
+
+        An edge point is visible when it projects into the left image and no nearer water covers
+        it: the rendered depth at its pixel or the one above or below (a silhouette pixel shows
+        the crest's own face or the water beyond) is not shorter than its own (2 % + 2 cm margin). Runs of visible points are split into pieces that
+        stay within CREST_PIECE_TOL_PX of a straight line (Douglas-Peucker), each fitted by total
+        least squares; pieces shorter than CREST_MIN_PIECE_PX are dropped.
+        """
+        K = self.rig.K
+        H, W = depth.shape
+        grid = getattr(self, '_crest_grid', None)
+        out: list[CrestLine] = []
         for c in crests:
-            c.occluded_px = self._occluded_band(occl, c.u1, c.v1, c.u2, c.v2)
-            c.hides_from_other = c.occluded_px >= 3
+            pts = c.ridge_points
+            u, v, z = project(K, R_wc, C_left, pts[:, :3])   # the visible edge of the crest
+            inside = (z > 0.05) & (u >= 0) & (u <= W - 1) & (v >= 0) & (v <= H - 1)
+            ui = np.clip(np.rint(u), 0, W - 1).astype(int)
+            vi = np.clip(np.rint(v), 0, H - 1).astype(int)
+            # the edge pixel itself may show the crest's own face or the water beyond it
+            far = np.fmax(np.fmax(depth[np.maximum(vi - 1, 0), ui], depth[vi, ui]),
+                          depth[np.minimum(vi + 1, H - 1), ui])
+            with np.errstate(invalid='ignore'):
+                seen = inside & ~(far < z * 0.98 - 0.02)
+            # runs of consecutive visible points
+            idx = np.flatnonzero(seen)
+            if len(idx) < 2:
+                continue
+            breaks = np.flatnonzero(np.diff(idx) > 1)
+            for run in np.split(idx, breaks + 1):
+                if len(run) < 2:
+                    continue
+                uv = np.stack([u[run], v[run]], axis=1)
+                for a, b in _split_polyline(uv, CREST_PIECE_TOL_PX):
+                    q = uv[a:b + 1]
+                    cen = q.mean(axis=0)
+                    _, _, vt = np.linalg.svd(q - cen, full_matrices=False)
+                    d = vt[0]
+                    tt = (q - cen) @ d
+                    if tt.max() - tt.min() < CREST_MIN_PIECE_PX:
+                        continue
+                    e1, e2 = cen + tt.min() * d, cen + tt.max() * d
+                    if e1[0] > e2[0]:
+                        e1, e2 = e2, e1
+                    sel = run[a:b + 1]
+                    piece = pts[sel]
+                    j = int(np.argmax(piece[:, 6]))
+                    cm = piece[len(piece) // 2, 4:7]          # the ridge under the piece's middle
+                    dxy = cm[:2] - C_left[:2]
+                    cb, sb = math.cos(self._crest_yaw), math.sin(self._crest_yaw)
+                    bearing = math.atan2(-sb * dxy[0] + cb * dxy[1], cb * dxy[0] + sb * dxy[1])
+                    length = float(np.hypot(*(piece[-1, 4:6] - piece[0, 4:6])))
+                    sh_l = self._shadow(grid, C_left, cm[:2], float(cm[2])) if grid is not None else math.nan
+                    sh_o = self._shadow(grid, C_right, cm[:2], float(cm[2])) if grid is not None else math.nan
+                    n_occ = self._occluded_band(occl, e1[0], e1[1], e2[0], e2[1])
+                    out.append(CrestLine(float(e1[0]), float(e1[1]), float(e2[0]), float(e2[1]),
+                                         float(np.hypot(*dxy)), bearing, float(piece[j, 6]), float(piece[j, 3]),
+                                         length, sh_l, sh_o, n_occ, n_occ >= 3,
+                                         (float(cm[0]), float(cm[1]), float(cm[2]))))
+        return sorted(out, key=lambda c: c.range)
 
     def _clip_segment(self, K, R_wc, C, p1, p2):
         """Clip a world segment to the left image (in front of the camera); returns pixel endpoints or None."""

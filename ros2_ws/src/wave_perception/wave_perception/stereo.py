@@ -98,6 +98,7 @@ class StereoParams:
     prefilter_cap: int = 31  # grey levels, prefilter clip (1..63)
     texture_threshold: int = 10  # BM only: minimum SAD window texture
     downscale: int = 1  # 1, 2 or 4: match on a reduced image for real time on big frames
+    full_width: bool = True  # pad the pair on the left so the first disparity_range columns get matched too
     # confidence
     lr_check: Literal["order", "warp", "flipped"] = "order"  # how LR consistency is checked
     lr_tolerance: float = 1.0  # px, LR disagreement giving an LR factor of 0.5 (warp/flipped)
@@ -499,6 +500,22 @@ class StereoMatcher:
         to_float = (i / 255.0).astype(np.float32)
         return to8(tex), to8(lr), to8(order), to8(edge), to_float
 
+    def _match(self, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+        """Fixed-point (1/16 px) disparity of the matching pair a (reference), b.
+
+        OpenCV's block matchers leave the first min_disparity + disparity_range columns
+        unmatched (their candidates would start left of the second image). With full_width the
+        pair is padded on the left by that many replicated columns and the result cropped, so
+        those columns are matched wherever the true match lies inside the second image (the
+        pad is textureless, so candidates in it lose); the LR checks then reject the rest.
+        """
+        if not self.params.full_width:
+            return self._matcher.compute(a, b)
+        pad = self._matcher.getNumDisparities() + max(self._matcher.getMinDisparity(), 0)
+        ap = cv2.copyMakeBorder(a, 0, 0, pad, 0, cv2.BORDER_REPLICATE)
+        bp = cv2.copyMakeBorder(b, 0, 0, pad, 0, cv2.BORDER_REPLICATE)
+        return np.ascontiguousarray(self._matcher.compute(ap, bp)[:, pad:])
+
     def _buf(self, name: str, shape: tuple[int, ...], dtype) -> np.ndarray:
         """Scratch array reused across frames (fewer page faults / cache misses)."""
         key = (name, shape, np.dtype(dtype).str)
@@ -528,7 +545,7 @@ class StereoMatcher:
         at = self._buf("at", (h, w), np.int16)
         if self.params.lr_check == "flipped":
             # True right-view disparity: run the matcher on the mirrored pair.
-            dr16 = cv2.flip(self._matcher.compute(cv2.flip(b, 1), cv2.flip(a, 1)), 1)
+            dr16 = cv2.flip(self._match(cv2.flip(b, 1), cv2.flip(a, 1)), 1)
             np.take(dr16.ravel(), flat, out=at.ravel())
             bad |= at < self._matcher.getMinDisparity() * DPP
         else:
@@ -747,7 +764,7 @@ class StereoMatcher:
             b = cv2.rotate(b, cv2.ROTATE_90_COUNTERCLOCKWISE)
         s = self.params.downscale
         t2 = time.perf_counter()
-        d16 = self._matcher.compute(a, b)
+        d16 = self._match(a, b)
         t3 = time.perf_counter()
         valid, conf = self._confidence(a, b, d16)
         # finish the disparity in the (small) matching frame: full-resolution px, the

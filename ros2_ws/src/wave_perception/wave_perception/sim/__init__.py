@@ -253,6 +253,7 @@ class SeaSimulation:
         self.centreline = CentrelineCrests(self.surface, (sc.boat_length / 2.0, 0.0), heading_world, sc.speed,
                                            threshold=thr, look_ahead=min(self.renderer.max_range, 60.0),
                                            dx=min(lp / 40.0, 0.25), dt=min(0.05, 1.0 / sc.rate_hz),
+                                           smooth_length=lp / 10.0,
                                            max_wave_speed=1.2 * float(np.max(comps.omega / np.maximum(comps.k, 1e-9)))
                                            if len(comps) else 1.0)
 

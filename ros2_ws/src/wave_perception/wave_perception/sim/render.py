@@ -657,7 +657,7 @@ class StereoRenderer:
                        depth: np.ndarray, occl: np.ndarray) -> list[CrestLine]:
         """Image segments of the visible parts of each ridge (one CrestLine per straight piece).
 
-        An edge point is visible when it projects into the left image and no nearer water covers
+        An edge point is visible when it projects into both images and no nearer water covers
         it: the rendered depth at its pixel or the one above or below (a silhouette pixel shows
         the crest's own face or the water beyond) is not shorter than its own (2 % + 2 cm margin). Runs of visible points are split into pieces that
         stay within CREST_PIECE_TOL_PX of a straight line (Douglas-Peucker), each fitted by total
@@ -670,7 +670,10 @@ class StereoRenderer:
         for c in crests:
             pts = c.ridge_points
             u, v, z = project(K, R_wc, C_left, pts[:, :3])   # the visible edge of the crest
-            inside = (z > 0.05) & (u >= 0) & (u <= W - 1) & (v >= 0) & (v <= H - 1)
+            ur, vr, zr = project(K, R_wc, C_right, pts[:, :3])
+            # seen by both cameras: a crest outside the other image has no disparity
+            inside = ((z > 0.05) & (u >= 0) & (u <= W - 1) & (v >= 0) & (v <= H - 1)
+                      & (zr > 0.05) & (ur >= 0) & (ur <= W - 1) & (vr >= 0) & (vr <= H - 1))
             ui = np.clip(np.rint(u), 0, W - 1).astype(int)
             vi = np.clip(np.rint(v), 0, H - 1).astype(int)
             # the edge pixel itself may show the crest's own face or the water beyond it

@@ -5,8 +5,11 @@ units m, s, rad.
 
 Truth definition of a wave (used to score trackers): a *truth wave* is an individual crest
 on the boat's centreline -- the line ahead of the bow along the boat's heading, moving with
-the boat -- i.e. a local maximum of eta along that line whose elevation is at least
-``threshold`` above the mean water level. It is followed through the simulated surface
+the boat -- i.e. a local maximum of the wave-scale elevation along that line (eta smoothed
+along the line by a Gaussian of ``smooth_length``, about a tenth of the peak wavelength, so that
+short waves riding on a crest do not split it: their maxima move at their own, slower phase
+speed and die within a fraction of a period) whose elevation (the unsmoothed maximum within
+``smooth_length`` of it) is at least ``threshold`` above the mean water level. It is followed through the simulated surface
 (space-time ridge of eta along the moving line) from frame to frame, as long as it stays a
 local maximum above the mean level (it may weaken below the threshold on the way: linear
 crests run through their wave group and fade at its front); its *arrival time* is the first
@@ -191,9 +194,12 @@ class CentrelineCrests:
 
     def __init__(self, surface: SeaSurface, bow_xy0: tuple[float, float], heading: float, speed: float,
                  threshold: float, look_ahead: float, dx: float, dt: float = 0.05,
-                 window: float = 40.0, max_wave_speed: float = 30.0) -> None:
+                 window: float = 40.0, max_wave_speed: float = 30.0, smooth_length: float = 0.0) -> None:
         if threshold <= 0:
             raise ValueError(f'crest threshold must be > 0 m, got {threshold!r}')
+        if not smooth_length >= 0:
+            raise ValueError(f'crest smooth_length must be >= 0 m, got {smooth_length!r}')
+        self.smooth_length = smooth_length
         self.surface = surface
         self.bow0 = bow_xy0
         self.heading = heading
@@ -224,7 +230,16 @@ class CentrelineCrests:
         # s extends behind the bow by more than one row's travel so that no crest skips x = 0 unseen
         back = 1.5 * (self.max_wave_speed + abs(self.speed)) * self.dt + 2.0 * self.dx
         s = np.arange(-back, self.look_ahead + 2.0 * self.dx, self.dx)
-        eta = self.surface.line_field(self.bow0, self.heading, self.speed, s, ts)
+        sig = self.smooth_length / self.dx
+        pad = int(math.ceil(3.0 * sig))
+        s_pad = np.concatenate([s[0] - self.dx * np.arange(pad, 0, -1), s, s[-1] + self.dx * np.arange(1, pad + 1)])
+        raw = self.surface.line_field(self.bow0, self.heading, self.speed, s_pad, ts)
+        if pad:
+            from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+            eta = gaussian_filter1d(raw, sig, axis=1, mode='nearest')[:, pad:-pad]
+            peak = maximum_filter1d(raw, 2 * int(round(sig)) + 1, axis=1)[:, pad:-pad]   # raw crest near each point
+        else:
+            eta = peak = raw
         # Local maxima along s above the threshold, refined by a parabola through 3 samples.
         mid = eta[:, 1:-1]
         # every crest above the mean level is followed (a wave keeps its id while it
@@ -238,7 +253,7 @@ class CentrelineCrests:
             den = y0 - 2 * y1 + y2
             off = np.where(den < 0, 0.5 * (y0 - y2) / np.where(den < 0, den, -1), 0.0)
             pos_rows.append(s[j] + off * self.dx)
-            val_rows.append(y1 - 0.25 * (y0 - y2) * off)
+            val_rows.append(np.maximum(y1 - 0.25 * (y0 - y2) * off, peak[i, j]))
         # Link ridges row to row: predict each crest from its last velocity, then pair
         # predicted and found crests greedily by distance (nearest pairs first), at most
         # (max_wave_speed + boat speed) * dt + 2 dx apart.

@@ -10,7 +10,7 @@ float32 v2                    # px, second endpoint, row
 float32 range                 # m, horizontal distance from the left optical centre to the crest midpoint
 float32 bearing               # rad, direction of the midpoint, 0 = ahead, positive to port
 float32 crest_elevation       # m, crest above mean water
-float32 height                # m, crest minus the mean of the adjacent troughs along the line of sight
+float32 height                # m, prominence: crest minus the higher of the troughs on either side along the line of sight
 float32 length                # m, crest length on the sea plane
 float32 shadow_length         # m, water behind the crest hidden from the left camera (along the line of sight)
 float32 shadow_length_other   # m, the same for the other (right or lower) camera

@@ -138,8 +138,9 @@ class CrestLine:
     camera sees it; a curved ridge gives several collinear-ish pieces (StereoRenderer._finish_crests).
     u1, v1, u2, v2: px, endpoints in the left image (u1 <= u2); range: m, horizontal
     distance from the left optical centre to the piece's middle ridge point; bearing: rad in base_link
-    (0 ahead, > 0 to port); crest_elevation: m above mean water, highest point of the piece; height: m, its
-    crest minus the mean of the adjacent troughs along the viewing direction; length: m on the sea plane;
+    (0 ahead, > 0 to port); crest_elevation: m above mean water, highest point of the piece; height: m,
+    the crest's prominence there along the viewing direction (crest minus the higher of the two
+    troughs, each the lowest point before a higher crest); length: m on the sea plane;
     shadow_length / shadow_length_other: m of water behind the crest (along the line of
     sight through the midpoint) hidden from the left / the other camera; occluded_px: number
     of occlusion-mask pixels in the 8 px band just beyond the crest in the image;
@@ -554,7 +555,8 @@ class StereoRenderer:
         min_h = self.crest_min_height if self.crest_min_height is not None else 0.1 * self.hs
         crest_range = min(self.max_range, 60.0)
         local_h = np.empty(eta.shape, np.float32)
-        _k.crest_height(np.ascontiguousarray(eta, dtype=np.float32), local_h)
+        prom = np.empty(eta.shape, np.float32)
+        _k.crest_height(np.ascontiguousarray(eta, dtype=np.float32), local_h, prom)
         mask = (local_h >= min_h) & (eta > 0.0)
         # visible wedge only (ahead, inside the lateral field, within max range)
         xs = grid['xs0'] + sp * np.arange(grid['nx'])
@@ -600,8 +602,8 @@ class StereoRenderer:
             wx = ox + lx * ef[0] + ly * el[0]
             wy = oy + lx * ef[1] + ly * el[1]
             ex, ey, ez = self._visible_edge(grid, C_left, wx, wy, wz)
-            pts = np.stack([ex, ey, ez, local_h[iy, ix], wx, wy, wz], axis=1)
-            c = CrestLine(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(wz.max()), float(local_h[iy, ix].max()),
+            pts = np.stack([ex, ey, ez, prom[iy, ix], wx, wy, wz], axis=1)
+            c = CrestLine(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(wz.max()), float(prom[iy, ix].max()),
                           float(np.hypot(wx[-1] - wx[0], wy[-1] - wy[0])), math.nan, math.nan, 0, False)
             c.ridge_points = pts
             out.append(c)

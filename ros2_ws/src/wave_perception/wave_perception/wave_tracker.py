@@ -9,12 +9,6 @@ crests move at a near-constant phase speed c = g T / (2 pi) (6.2 m/s at T = 4 s)
 speed changes slowly, so q is small; q = 0.5 m^2/s^3 lets the speed drift by ~0.7 m/s in 1 s.
 Measurement: the line's range with its range_std ('line') or a fraction of the range
 ('fraction'); H = [1, 0].
-Initial state: the first line's range, and a closing speed from the population of settled tracks
-(``speed_prior`` 'population': the running mean of the speeds of confirmed tracks whose speed std
-is <= ``population_settled_std``, with std ``population_speed_std``): the crests of one sea close at
-similar speeds (phase speed of the dominant waves plus the boat's), so a new crest's TTI is usable
-after a few frames instead of the seconds a free speed (``init_speed`` +- ``init_speed_std``, used
-until enough tracks have settled, or always with 'fixed') needs at 10-20 m.
 
 Each frame: predict every track to the frame's capture time, gate (Mahalanobis distance of the
 range innovation <= ``gate_sigmas`` and |innovation| <= ``gate_max_m`` and bearing difference
@@ -137,13 +131,8 @@ class TrackerParams:
     meas_noise: str = "line"  # 'line' (range_std of the line, fraction if unknown) | 'fraction'
     range_std_fraction: float = 0.05  # range std as a fraction of range ('fraction' / fallback)
     min_range_std: float = 0.05  # m, floor of the measurement std
-    init_speed: float = 0.0  # m/s, closing speed of a new track without a population prior
+    init_speed: float = 0.0  # m/s, closing speed of a new track
     init_speed_std: float = 8.0  # m/s, its 1-sigma (waves + boat rarely close faster)
-    speed_prior: str = "population"  # 'population': new tracks start at the speed of the settled ones | 'fixed'
-    population_speed_std: float = 1.5  # m/s, 1-sigma of a new track's speed around the population's
-    population_min_tracks: int = 2  # settled tracks needed before the population prior is used
-    population_settled_std: float = 0.7  # m/s, a confirmed track with this speed std or less is settled
-    population_gain: float = 0.2  # per-frame gain of the population speed's running mean (0..1]
     max_speed: float = 25.0  # m/s, tracks estimating a larger |closing speed| are deleted
     bearing_std_rad: float = math.radians(3.0)  # rad, frame-to-frame bearing jitter of a crest
     detection_prob: float = 0.9  # P_D, probability that the detector reports a visible crest
@@ -151,7 +140,7 @@ class TrackerParams:
     confirm_llr: float = 9.0  # track score to confirm (~ log(1/alpha), alpha = false-confirm prob.)
     delete_llr: float = -3.0  # tentative track deleted below this score
     confirm_hits: int = 3  # minimum hits before confirmation
-    confirm_speed_std: float = 3.0  # m/s, a track is confirmed only once its speed is this certain
+    confirm_speed_std: float = 1.5  # m/s, a track is confirmed only once its speed is this certain
     max_misses: int = 3  # confirmed track deleted after more consecutive misses than this
     reference: str = "horizon"  # 'horizon' | 'imu' | 'none' (reported in the snapshot)
 
@@ -163,14 +152,6 @@ class TrackerParams:
             val = getattr(self, name)
             if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
                 raise ValueError(f"tracker params: {name} must be a finite number > 0, got {val!r}")
-        for name in ("population_speed_std", "population_settled_std"):
-            val = getattr(self, name)
-            if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
-                raise ValueError(f"tracker params: {name} must be a finite number > 0, got {val!r}")
-        if self.speed_prior not in ("population", "fixed"):
-            raise ValueError(f"tracker params: speed_prior must be 'population' or 'fixed', got {self.speed_prior!r}")
-        if self.population_min_tracks < 1 or not 0.0 < self.population_gain <= 1.0:
-            raise ValueError("tracker params: population_min_tracks must be >= 1 and population_gain in (0, 1]")
         if self.meas_noise not in ("line", "fraction"):
             raise ValueError(f"tracker params: meas_noise must be 'line' or 'fraction', got {self.meas_noise!r}")
         if self.reference not in REFERENCES:
@@ -223,11 +204,10 @@ class _Track:
     __slots__ = ("id", "kf", "hits", "misses", "score", "first_seen", "bearing",
                  "size_class", "occlusion_area", "confirmed")
 
-    def __init__(self, tid: int, m: WaveMeasurement, r_var: float, stamp: float, p: TrackerParams,
-                 speed: float, speed_std: float):
+    def __init__(self, tid: int, m: WaveMeasurement, r_var: float, stamp: float, p: TrackerParams):
         kf = KalmanFilter(dim_x=2, dim_z=1)
-        kf.x = np.array([[m.range], [speed]])
-        kf.P = np.diag([r_var, speed_std ** 2])
+        kf.x = np.array([[m.range], [p.init_speed]])
+        kf.P = np.diag([r_var, p.init_speed_std ** 2])
         kf.H = np.array([[1.0, 0.0]])
         kf.R = np.array([[r_var]])
         self.id, self.kf = tid, kf
@@ -248,7 +228,6 @@ class WaveTracker:
         self._snapshot: TrackSnapshot | None = None
         self.dropped_frames = 0
         self.rejected_measurements = 0
-        self.population_speed: float | None = None  # m/s, running mean of the settled tracks' speeds
 
     def _r_var(self, m: WaveMeasurement) -> float:
         p = self.params
@@ -342,33 +321,11 @@ class WaveTracker:
             # a second line inside the gate of an updated track is the same crest, not a new wave
             if any(gated[i, j] for i in assigned_t):
                 continue
-            if p.speed_prior == "population" and self.population_speed is not None:
-                speed, speed_std = self.population_speed, p.population_speed_std
-            else:
-                speed, speed_std = p.init_speed, p.init_speed_std
-            keep.append(_Track(self._next_id, m, r_vars[j], stamp_s, p, speed, speed_std))
+            keep.append(_Track(self._next_id, m, r_vars[j], stamp_s, p))
             self._next_id += 1
         self._tracks = keep
-        self._update_population()
         self._snapshot = self._make_snapshot(stamp_s)
         return self._snapshot
-
-    def _update_population(self) -> None:
-        """Running mean of the closing speeds of settled tracks (confirmed, speed std <=
-        population_settled_std): crests of one sea close at similar speeds (phase speed of the
-        dominant waves plus the boat's), so a new track starts there instead of at init_speed."""
-        p = self.params
-        settled = [float(t.kf.x[1, 0]) for t in self._tracks
-                   if t.confirmed and t.kf.P[1, 1] <= p.population_settled_std ** 2]
-        if len(settled) < p.population_min_tracks and self.population_speed is None:
-            return
-        if not settled:
-            return
-        m = float(np.median(settled))
-        if self.population_speed is None:
-            self.population_speed = m
-        else:
-            self.population_speed += p.population_gain * (m - self.population_speed)
 
     def _make_snapshot(self, stamp_s: float) -> TrackSnapshot:
         snap = TrackSnapshot(stamp_s=stamp_s, reference=REFERENCES[self.params.reference],

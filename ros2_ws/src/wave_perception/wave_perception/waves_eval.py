@@ -695,7 +695,9 @@ def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None =
 
 # --------------------------------------------------------------------------- command line
 def _fmt(x, spec: str = ".3f") -> str:
-    return "-" if x is None else format(x, spec)
+    if x is None:
+        return "-"
+    return format(x, spec) if abs(x) < 1e4 else format(x, ".2g")  # a TTI of a stalled track
 
 
 def print_table(out: dict) -> None:

@@ -9,22 +9,27 @@ detector's inputs.
 
 Definitions (images: rectified left image, px, u right, v down):
 
-* Line match.  A detection matches a truth crest (``TruthCrest`` u1, v1, u2, v2: the straight
-  fit of the simulated crest ridge, clipped to the image) when (a) the axial angle between the
-  two segments is <= ``max_angle_deg`` (5 deg), (b) they overlap along the truth line: the
+* Truth crests.  The simulator's ``TruthCrest`` pieces: the visible upper edge of each crest in
+  the left image (its silhouette where it hides water, else its ridge), only where both cameras see
+  it, split into straight pieces within 1 px (see ``sim/render.py``); ``height`` is the crest's
+  prominence along the line of sight.  A crest is *scored* when it lies within ``max_range_m``, is
+  at least ``min_height_m`` high (0.1 m: the issue's smallest waves) and its piece is at least
+  ``min_truth_length_px`` long; smaller real crests are kept as "don't care".
+* Line match.  A detection matches a truth crest (u1, v1, u2, v2) when (a) the axial angle between
+  the two segments is <= ``max_angle_deg`` (5 deg), (b) they overlap along the truth line: the
   detection's endpoints projected onto the truth segment cover at least ``min_overlap`` (0.5)
   of the shorter of the two segments, and (c) the mean perpendicular distance to the (infinite)
   truth line of the detection's points at the two ends of that overlap is <= ``max_dist_px``
-  (3 px).  Matching is many-to-many: the simulator often splits one crest into collinear truth
-  pieces that the detector rightly reports as one line, so a detection is a true positive if it
-  matches any in-range truth crest and a truth crest is found if any detection matches it.
-* Effective range.  Only truth crests with ``range <= max_range_m`` (default 20 m: beyond it a
-  12 cm rig's disparity is < ~2 px and the crest a few px tall) count for recall.  A detection
-  matching only crests beyond it is ignored (neither true nor false); an unmatched detection is
-  a false positive if its midpoint lies on the sea plane nearer than ``max_range_m``, measured
-  with the truth horizon (exact attitude) and the camera height over the water estimated in the
-  same frame from the truth crests (R tan(depression) + crest elevation, median); otherwise it
-  is ignored.  ``precision`` = TP / (TP + FP), ``recall`` = found / in-range truth crests,
+  (3 px).  Matching is many-to-many: a curved crest is several collinear truth pieces that the
+  detector may rightly report as one line, so a detection is a true positive if it matches any
+  scored truth crest and a scored truth crest is found if any detection matches it.
+* Effective range.  Only scored crests count for recall.  A detection matching only unscored
+  crests (beyond the range, or small: ``n_matched_small_crest``, also reported as
+  ``precision_counting_small_crests_false``) is ignored (neither true nor false); an unmatched
+  detection is a false positive if its midpoint lies on the sea plane nearer than ``max_range_m``,
+  measured with the truth horizon (exact attitude) and the camera height over the water estimated
+  in the same frame from the truth crests (R tan(depression) + crest elevation, median); otherwise
+  it is ignored.  ``precision`` = TP / (TP + FP), ``recall`` = found / scored truth crests,
   pooled over all frames.
 * Range error: |range_line - range_truth| / range_truth for each detection matched to an
   in-range crest (the closest matching crest), median (``range_rel_error_median``) and the
@@ -632,7 +637,8 @@ def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None =
         "tracks": trk_sum,
         "max_range_m": params.max_range_m,
         "match": {"max_dist_px": params.max_dist_px, "max_angle_deg": params.max_angle_deg,
-                  "min_overlap": params.min_overlap},
+                  "min_overlap": params.min_overlap, "min_height_m": params.min_height_m,
+                  "min_truth_length_px": params.min_truth_length_px},
         "camera": camera_source,
         "detector_camera_height_m": h_nominal,
         "duplicate_stamps": dups,
@@ -745,12 +751,15 @@ def main(argv: list[str]) -> int:
     parser.add_argument("--max-range", type=float, default=EvalParams.max_range_m,
                         help="m, effective range: truth crests beyond it are not scored (default 20)")
     parser.add_argument("--max-dist", type=float, default=EvalParams.max_dist_px, help="px, match distance")
+    parser.add_argument("--min-height", type=float, default=EvalParams.min_height_m,
+                        help="m, smallest scored crest (prominence)")
     parser.add_argument("--max-angle", type=float, default=EvalParams.max_angle_deg, help="deg, match angle")
     parser.add_argument("--camera-height", type=float, default=None,
                         help="m, camera over the water (default: estimated per frame from the truth crests)")
     parser.add_argument("--no-by-input", action="store_true", help="skip the offline detector comparison")
     args = parser.parse_args(argv)
-    params = EvalParams(max_dist_px=args.max_dist, max_angle_deg=args.max_angle, max_range_m=args.max_range)
+    params = EvalParams(max_dist_px=args.max_dist, max_angle_deg=args.max_angle, max_range_m=args.max_range,
+                        min_height_m=args.min_height)
     out = evaluate(args.bag, args.input, params, by_input=not args.no_by_input, camera_height=args.camera_height)
     print_table(out)
     if args.json:

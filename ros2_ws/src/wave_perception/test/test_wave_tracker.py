@@ -25,6 +25,9 @@ G = 9.81
 C_PHASE = G * 4.0 / (2 * math.pi)  # m/s, deep water, T = 4 s
 CAM = CameraModel(fx=500.0, fy=500.0, cx=320.0, cy=180.0, baseline=0.12, camera_height=1.5)
 
+# scripted measurements carry their true noise as range_std: the tracker uses it (meas_noise="line")
+SCRIPTED = TrackerParams(meas_noise="line")
+
 
 def approaching(r0=70.0, t_end=8.0, rate=10.0, rel_noise=0.03, seed=3):
     rng = np.random.default_rng(seed)
@@ -36,7 +39,7 @@ def approaching(r0=70.0, t_end=8.0, rate=10.0, rel_noise=0.03, seed=3):
 
 def test_tti_counts_down_in_real_time():
     ts, r_true, z, sig = approaching()
-    trk = WaveTracker()
+    trk = WaveTracker(SCRIPTED)
     rows = []
     for t, zz, s in zip(ts, z, sig):
         snap = trk.update(t, [WaveMeasurement(zz, s, 0.05, SIZE_LARGE, 900.0)])
@@ -86,7 +89,8 @@ def boat_motion(t):
 def test_boat_pitch_alone_gives_no_closing_speed_with_horizon_reference():
     rng = np.random.default_rng(5)
     x, y = 35.0, 2.0  # fixed crest point on the sea plane, m
-    params = {"horizon": TrackerParams(reference="horizon"), "none": TrackerParams(reference="none")}
+    params = {"horizon": TrackerParams(reference="horizon", meas_noise="line"),
+              "none": TrackerParams(reference="none", meas_noise="line")}
     trackers = {k: WaveTracker(p) for k, p in params.items()}
     ranges = {k: [] for k in params}
     max_speed = {k: 0.0 for k in params}
@@ -136,7 +140,7 @@ def clutter_frames(n, k, seed):
 
 
 def test_clutter_creates_no_confirmed_tracks():
-    trk = WaveTracker()
+    trk = WaveTracker(SCRIPTED)
     births = 0
     for t, ms in clutter_frames(300, 4, seed=11):
         snap = trk.update(t, ms)
@@ -148,7 +152,7 @@ def test_clutter_creates_no_confirmed_tracks():
 
 def test_real_wave_in_clutter_is_confirmed_alone():
     ts, r_true, z, sig = approaching(r0=60.0, t_end=6.0)
-    trk = WaveTracker()
+    trk = WaveTracker(SCRIPTED)
     clutter = [ms for _, ms in clutter_frames(ts.size, 3, seed=12)]
     for t, zz, s, cl in zip(ts, z, sig, clutter):
         snap = trk.update(t, cl + [WaveMeasurement(zz, s, 0.2)])
@@ -162,7 +166,7 @@ def two_waves(t):
 
 
 def test_ids_stable_through_missed_frames_and_never_reused():
-    trk = WaveTracker()
+    trk = WaveTracker(SCRIPTED)
     ids_before = None
     for k in range(25):
         t = 0.1 * k
@@ -195,7 +199,7 @@ def test_ids_stable_through_missed_frames_and_never_reused():
 
 
 def test_out_of_order_frame_is_dropped_and_counted():
-    trk = WaveTracker()
+    trk = WaveTracker(SCRIPTED)
     for k in range(5):
         snap = trk.update(0.1 * k, two_waves(0.1 * k))
     before = [(tr.id, tr.range, tr.closing_speed) for tr in snap.tracks]
@@ -215,7 +219,7 @@ def test_measurements_from_detected_lines_and_bad_input():
              DetectedLine(0, 100, 600, 100, 100.0, math.pi / 2)]  # no range: skipped
     ms = measurements_from_lines(lines)
     assert len(ms) == 1 and ms[0].range == 20.0 and ms[0].size_class == 2
-    trk = WaveTracker()
+    trk = WaveTracker(SCRIPTED)
     snap = trk.update(0.0, [WaveMeasurement(float("nan"), 1.0, 0.0), WaveMeasurement(-3.0, 1.0, 0.0)])
     assert snap.tracks == [] and trk.rejected_measurements == 2
     with pytest.raises(ValueError, match="stamp_s"):
@@ -231,7 +235,7 @@ def test_measurements_from_detected_lines_and_bad_input():
 
 
 def test_receding_wave_has_infinite_tti_and_is_not_next():
-    trk = WaveTracker()
+    trk = WaveTracker(SCRIPTED)
     for k in range(30):
         t = 0.1 * k
         snap = trk.update(t, [WaveMeasurement(20.0 + 3.0 * t, 0.3, 0.0)])

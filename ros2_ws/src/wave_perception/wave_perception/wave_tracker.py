@@ -7,8 +7,13 @@ density q = ``accel_psd`` (m^2/s^3), giving the discretised
 Q = q [[dt^3/3, -dt^2/2], [-dt^2/2, dt]] (the sign because r falls when c grows).  Deep-water
 crests move at a near-constant phase speed c = g T / (2 pi) (6.2 m/s at T = 4 s) and the boat's
 speed changes slowly, so q is small; q = 0.5 m^2/s^3 lets the speed drift by ~0.7 m/s in 1 s.
-Measurement: the line's range with its range_std ('line') or a fraction of the range
-('fraction'); H = [1, 0].
+Measurement: the line's range, with a std of a fraction of the range ('fraction', default) or
+the line's own range_std ('line'); H = [1, 0].  The line's range_std is the stereo precision of
+the water under the line (1-2 cm at 4 m for a 1.1 m rig), but where on the crest's face a line
+lands varies by much more from frame to frame, and the detector often reports several lines
+per crest: with 'line' a track followed those fragments (wide rig at 2 m: closing speeds half
+the truth, TTI error at 1 s 1.1 s; 'fraction' 0.3 s; 12 cm rig: p90 TTI error at 2 s 7.4 ->
+0.5 s, median unchanged 0.33 s).
 
 Each frame: predict every track to the frame's capture time, gate (Mahalanobis distance of the
 range innovation <= ``gate_sigmas`` and |innovation| <= ``gate_max_m`` and bearing difference
@@ -128,7 +133,7 @@ class TrackerParams:
     gate_max_m: float = 15.0  # m, absolute cap on the range innovation
     bearing_gate_rad: float = math.radians(10.0)  # rad, max bearing difference line - track
     accel_psd: float = 0.5  # m^2/s^3, white-noise acceleration spectral density (see module doc)
-    meas_noise: str = "line"  # 'line' (range_std of the line, fraction if unknown) | 'fraction'
+    meas_noise: str = "fraction"  # 'fraction' (range_std_fraction x range) | 'line' (the line's range_std)
     range_std_fraction: float = 0.05  # range std as a fraction of range ('fraction' / fallback)
     min_range_std: float = 0.05  # m, floor of the measurement std
     init_speed: float = 0.0  # m/s, closing speed of a new track

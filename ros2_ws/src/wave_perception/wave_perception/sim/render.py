@@ -661,9 +661,11 @@ class StereoRenderer:
 
         An edge point is visible when it projects into both images and no nearer water covers
         it: the rendered depth at its pixel or the one above or below (a silhouette pixel shows
-        the crest's own face or the water beyond) is not shorter than its own (2 % + 2 cm margin). Runs of visible points are split into pieces that
-        stay within CREST_PIECE_TOL_PX of a straight line (Douglas-Peucker), each fitted by total
-        least squares; pieces shorter than CREST_MIN_PIECE_PX are dropped.
+        the crest's own face or the water beyond) is not shorter than its own (2 % + 2 cm margin).
+        Runs of visible points (broken where the ridge jumps by more than 2.5 grid cells between
+        neighbours: two branches of one component) are split into pieces that stay within
+        CREST_PIECE_TOL_PX of a straight line (Douglas-Peucker), each fitted by total least
+        squares; pieces shorter than CREST_MIN_PIECE_PX are dropped.
         """
         K = self.rig.K
         H, W = depth.shape
@@ -687,7 +689,12 @@ class StereoRenderer:
             idx = np.flatnonzero(seen)
             if len(idx) < 2:
                 continue
-            breaks = np.flatnonzero(np.diff(idx) > 1)
+            # a run also ends where the ridge jumps (two branches of one component, e.g. at a
+            # crest junction, whose highest points alternate from one grid row to the next)
+            step = np.hypot(np.diff(pts[:, 4]), np.diff(pts[:, 5]))
+            sp = grid['dxs'] if grid is not None else np.inf
+            jump = np.r_[step > 2.5 * sp, False]
+            breaks = np.flatnonzero((np.diff(idx) > 1) | jump[idx[:-1]])
             for run in np.split(idx, breaks + 1):
                 if len(run) < 2:
                     continue

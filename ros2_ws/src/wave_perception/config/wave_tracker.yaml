@@ -2,7 +2,7 @@
 # wave_perception/wave_tracker.py TrackerParams).
 wave_tracker:
   ros__parameters:
-    accel_psd: 0.5               # m^2/s^3
+    accel_psd: 2.0               # m^2/s^3
     confirm_hits: 3
     max_misses: 3
     gate_sigmas: 3.5

@@ -45,6 +45,10 @@ Pipeline of :meth:`WaveLineDetector.detect`:
    mean water plane, so the horizon range of a crest of height H is biased far by ~ R H / h.
    Score = (fraction of the segment covered by edge pixels) x min(1, length /
    score_full_length_px) x (1 - 0.5 deviation / direction_tol).
+   A line shorter than ``min_crest_length_m`` on the sea plane (px length x range / fx) is
+   dropped: near the camera a 30 px fragment is a few cm of water, not a wave's crest (on the
+   simulated default sea, 14 m peak wavelength, 2 m raised precision from 0.72-0.73 to 0.87-0.88
+   for 1-2 points of recall).
 
 Image coordinates: pixels of the rectified left image, origin at the centre of the top-left
 pixel, u right, v down.  Hough convention (OpenCV): the line is u*cos(theta) + v*sin(theta) = rho,
@@ -264,7 +268,7 @@ class WaveLineParams:
     #   reach it (the unmatched far field). Off by default: on simulated low-angle scenes the
     #   crest shadows near the horizon join that region (precision/recall 0.06/0.02 -> 0.25/0.12,
     #   vertical rig). Without a horizon, regions touching the image top (sky) are always dropped.
-    jump_min_px: float = 0.5  # px, minimum near-to-far disparity step (0 disables jumps)
+    jump_min_px: float = 0.3  # px, minimum near-to-far disparity step (0 disables jumps)
     jump_rel: float = 0.1  # step must also exceed this fraction of the near disparity
     blur_sigma: float = 1.0  # px, Gaussian blur before Canny (confidence / rgb)
     canny_low: float = 40.0  # Canny hysteresis thresholds on 8-bit images
@@ -277,7 +281,7 @@ class WaveLineParams:
     theta_res_deg: float = 0.5  # deg
     votes: int = 30  # accumulator threshold (edge pixels on the line)
     min_length: float = 30.0  # px, shortest segment kept
-    max_gap: float = 8.0  # px, largest gap inside one segment
+    max_gap: float = 16.0  # px, largest gap inside one segment
     max_hough_lines: int = 60  # strongest peaks (standard) / longest segments (probabilistic) kept
     fit_band_px: float = 2.0  # px, edge pixels within this distance refine a segment
     # --- collinear merge
@@ -285,6 +289,8 @@ class WaveLineParams:
     merge_rho_px: float = 4.0  # perpendicular distance of the other segment's endpoints
     merge_gap_px: float = 40.0  # along-line gap between the segments
     max_lines: int = 30
+    min_crest_length_m: float = 2.0  # m, lines shorter than this on the sea plane (px length x
+    #   range / fx) are dropped, ~ 1/7 of the dominant wavelength (14 m at Tp 3 s); 0 = off
     # --- horizon
     horizon_margin_px: float = 2.0  # lines must lie this far below the horizon
     # --- direction filter
@@ -781,10 +787,17 @@ class WaveLineDetector:
                    for g, a, d in zip(geo, acc, dev) if a]
 
         lines: list[DetectedLine] = []
+        n_short = 0
         for s, rho, theta, rel, score in geo:
             ln = DetectedLine(u1=float(s.p0[0]), v1=float(s.p0[1]), u2=float(s.p1[0]), v2=float(s.p1[1]),
                               rho=float(rho), theta=float(theta), score=float(np.clip(score, 0.0, 1.0)))
             self._range(ln, s, camera, roll, pitch, att_std, dmap, heave)
+            if p.min_crest_length_m > 0 and math.isfinite(ln.range):
+                # the line's length on the sea plane at its own range: a few px near the camera
+                # are a few cm of water, not a crest
+                if s.length * ln.range / camera.fx < p.min_crest_length_m:
+                    n_short += 1
+                    continue
             if labels is not None:
                 ln.occlusion_area = self._hole_area(s, labels, areas, ok)
             lines.append(ln)

@@ -5,8 +5,10 @@ x = [range r (m), closing speed c (m/s, positive = approaching)], so r(t + dt) =
 Process noise: the closing speed is a random walk driven by white acceleration noise of spectral
 density q = ``accel_psd`` (m^2/s^3), giving the discretised
 Q = q [[dt^3/3, -dt^2/2], [-dt^2/2, dt]] (the sign because r falls when c grows).  Deep-water
-crests move at a near-constant phase speed c = g T / (2 pi) (6.2 m/s at T = 4 s) and the boat's
-speed changes slowly, so q is small; q = 0.5 m^2/s^3 lets the speed drift by ~0.7 m/s in 1 s.
+crests move at the phase speed c = g T / (2 pi) (4.7 m/s at T = 3 s) on average, but an individual
+crest speeds up and slows down as it runs through its wave group (simulator truth, Tp 3 s: 3.9-5.9
+m/s): q = 2 m^2/s^3 lets the speed drift by ~1.4 m/s in 1 s (q = 0.5: the same median TTI error
+at 2 s, 0.30 s, but a p90 of 7 s against 1 s, from tracks whose early speed could not recover).
 Measurement: the line's range, with a std of a fraction of the range ('fraction', default) or
 the line's own range_std ('line'); H = [1, 0].  The line's range_std is the stereo precision of
 the water under the line (1-2 cm at 4 m for a 1.1 m rig), but where on the crest's face a line
@@ -27,8 +29,11 @@ track carries L = log(P(data | wave) / P(data | clutter)).  A hit adds
 log(P_D) + log N(y; 0, S) + log N(db; 0, sigma_b^2) - log(lambda), a miss adds log(1 - P_D), with
 P_D = ``detection_prob`` and lambda = ``clutter_density`` (false lines per metre of range per
 radian of bearing per frame).  A tentative track is confirmed when L >= ``confirm_llr``, it has
-at least ``confirm_hits`` hits and its closing-speed std is below ``confirm_speed_std`` (a
-time to impact must mean something); it is deleted when L < ``delete_llr``.  Random lines rarely
+at least ``confirm_hits`` hits and its closing-speed std is below both ``confirm_speed_std`` and
+``confirm_speed_rel`` x max(|closing speed|, ``confirm_speed_floor``): a time to impact must mean
+something (on simulated 3-30 s scenes, without the relative test the median TTI error at 2 s was
+0.30 s with a p90 of 1.0 s and 29 id switches; with it 0.20 s, 0.67 s and 9, for 20 % fewer
+samples).  A tentative track is deleted when L < ``delete_llr``.  Random lines rarely
 fall near the predicted range and bearing, so their score falls while a wave's rises.  A
 confirmed track is deleted after more than ``max_misses`` consecutive misses.
 Ids count up from 1 and are never reused.  A frame whose stamp is not newer than the last one is
@@ -132,7 +137,7 @@ class TrackerParams:
     gate_sigmas: float = 3.5  # Mahalanobis gate on the range innovation
     gate_max_m: float = 15.0  # m, absolute cap on the range innovation
     bearing_gate_rad: float = math.radians(10.0)  # rad, max bearing difference line - track
-    accel_psd: float = 0.5  # m^2/s^3, white-noise acceleration spectral density (see module doc)
+    accel_psd: float = 2.0  # m^2/s^3, white-noise acceleration spectral density (see module doc)
     meas_noise: str = "fraction"  # 'fraction' (range_std_fraction x range) | 'line' (the line's range_std)
     range_std_fraction: float = 0.05  # range std as a fraction of range ('fraction' / fallback)
     min_range_std: float = 0.05  # m, floor of the measurement std
@@ -146,6 +151,8 @@ class TrackerParams:
     delete_llr: float = -3.0  # tentative track deleted below this score
     confirm_hits: int = 3  # minimum hits before confirmation
     confirm_speed_std: float = 1.5  # m/s, a track is confirmed only once its speed is this certain
+    confirm_speed_rel: float = 0.25  # ... and at most this fraction of max(|speed|, confirm_speed_floor)
+    confirm_speed_floor: float = 4.0  # m/s (below it the speed std must be <= 0.25 x 4 = 1 m/s)
     max_misses: int = 3  # confirmed track deleted after more consecutive misses than this
     reference: str = "horizon"  # 'horizon' | 'imu' | 'none' (reported in the snapshot)
 
@@ -305,8 +312,10 @@ class WaveTracker:
                     t.misses = 0
                     t.score += float(hit_llr[i, j])
                     t.bearing, t.size_class, t.occlusion_area = m.bearing, m.size_class, m.occlusion_area
+                    c_std2 = t.kf.P[1, 1]
                     if (not t.confirmed and t.score >= p.confirm_llr and t.hits >= p.confirm_hits
-                            and t.kf.P[1, 1] <= p.confirm_speed_std ** 2):
+                            and c_std2 <= p.confirm_speed_std ** 2
+                            and c_std2 <= (p.confirm_speed_rel * max(abs(t.kf.x[1, 0]), p.confirm_speed_floor)) ** 2):
                         t.confirmed = True
                     assigned_t.add(i)
                     assigned_m.add(j)

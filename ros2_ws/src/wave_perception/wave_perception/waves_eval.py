@@ -128,6 +128,7 @@ class Track:
     bearing: float  # rad
     closing_speed: float  # m/s
     time_to_impact: float  # s
+    time_to_impact_std: float = math.nan  # s, the tracker's own 1-sigma
 
 
 @dataclass(frozen=True)
@@ -350,6 +351,7 @@ class TrackScores:
     confirmed_ids: set = field(default_factory=set)
     tti_truth: list = field(default_factory=list)
     tti_err: list = field(default_factory=list)
+    tti_z: list = field(default_factory=list)  # |TTI error| / the track's TTI std (arrival-time truth)
     kin_truth: list = field(default_factory=list)  # s, truth range / truth closing speed now
     kin_err: list = field(default_factory=list)
     speed_pairs: list = field(default_factory=list)  # (track, truth) closing speeds, m/s
@@ -373,6 +375,8 @@ class TrackScores:
                 self.tti_truth.append(w.time_to_impact)
                 # a track that says "not approaching" for an arriving wave is as wrong as it gets
                 self.tti_err.append(abs(tt - w.time_to_impact) if math.isfinite(tt) else math.inf)
+                sd = t.time_to_impact_std
+                self.tti_z.append(abs(tt - w.time_to_impact) / sd if math.isfinite(tt) and sd > 0 else math.inf)
             if math.isfinite(w.closing_speed) and w.closing_speed > 0 and w.range > 0:
                 kin = w.range / w.closing_speed
                 self.kin_truth.append(kin)
@@ -397,6 +401,9 @@ class TrackScores:
             "tti_kinematic_abs_error_p90_s": {k: kbins[k][1] for k in TTI_KEYS},
             "n_tti_kinematic_samples": {k: kbins[k][2] for k in TTI_KEYS},
             "id_switches": count_id_switches(self.sequences),
+            # how honest the reported TTI std is: fraction of arrival-time samples within 3 sigma
+            "tti_within_3_sigma_fraction": (float(np.mean(np.asarray(self.tti_z) <= 3.0))
+                                            if self.tti_z else None),
             "n_track_frames": self.n_frames,
             "n_confirmed_track_samples": self.n_confirmed,
             "n_confirmed_tracks": len(self.confirmed_ids),
@@ -614,7 +621,7 @@ def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None =
         if stamp not in truth:
             continue
         trk = [Track(int(t.id), bool(t.confirmed), float(t.range), float(t.bearing), float(t.closing_speed),
-                     float(t.time_to_impact)) for t in msg.tracks]
+                     float(t.time_to_impact), float(t.time_to_impact_std)) for t in msg.tracks]
         wav = [Wave(int(w.id), float(w.range), float(w.closing_speed),
                     float(w.time_to_impact) if w.arrives else math.nan) for w in truth[stamp].waves]
         tracks.add(trk, wav)

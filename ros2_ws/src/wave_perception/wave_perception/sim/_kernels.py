@@ -533,36 +533,6 @@ def matmul_f32(a, b, out):
 
 
 @_jit
-def crest_height(eta, out):
-    """Trough-to-crest height along each row of eta (rows: lateral positions, columns: along the
-    horizontal viewing axis) at every local maximum, 0 elsewhere: the crest minus the mean of
-    the two troughs, each the lowest point met on that side before a higher crest (or the
-    row's end). A ripple on a wave's face thus does not cut the wave's height short.
-    eta, out: (ny, nx) float32, m."""
-    ny, nx = eta.shape
-    for i in range(ny):
-        for j in range(nx):
-            out[i, j] = 0.0
-        for j in range(1, nx - 1):
-            e = eta[i, j]
-            if not (e > eta[i, j - 1] and e >= eta[i, j + 1]):
-                continue
-            lo_left = e
-            k = j - 1
-            while k >= 0 and eta[i, k] <= e:
-                if eta[i, k] < lo_left:
-                    lo_left = eta[i, k]
-                k -= 1
-            lo_right = e
-            k = j + 1
-            while k < nx and eta[i, k] <= e:
-                if eta[i, k] < lo_right:
-                    lo_right = eta[i, k]
-                k += 1
-            out[i, j] = e - 0.5 * (lo_left + lo_right)
-
-
-@_jit
 def crest_height(eta, out, prominence):
     """Trough-to-crest heights along each row of eta (rows: lateral positions, columns: along
     the horizontal viewing axis) at every local maximum, 0 elsewhere. The trough on each side is

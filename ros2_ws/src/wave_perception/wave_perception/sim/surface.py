@@ -169,8 +169,8 @@ class TruthWave:
     """One truth wave (see the module docstring) at one instant.
 
     id: stable ridge id; range: m, distance of the crest ahead of the bow along the heading
-    (horizontal); crest_elevation: m above mean water; height: m, crest minus the mean of the
-    troughs on either side along the centreline; arrival_time: s (simulation time) when the
+    (horizontal); crest_elevation: m above mean water (unsmoothed); height: m, crest minus the mean
+    of the troughs on either side along the centreline, both on the wave-scale (smoothed) profile; arrival_time: s (simulation time) when the
     crest reaches the bow, NaN if it is lost first; time_to_impact: arrival_time - t (s);
     closing_speed: m/s, rate at which range shrinks now (positive = approaching).
     """
@@ -325,7 +325,7 @@ class CentrelineCrests:
                 hi += 1
             # a trough cut off by the end of the line does not count
             troughs = [row[x] for x in (lo, hi) if 0 < x < len(row) - 1]
-            height = float(v - np.mean(troughs)) if troughs else math.nan
+            height = float(row[j] - np.mean(troughs)) if troughs else math.nan   # wave-scale profile
             arr = arrival.get(int(rid), math.nan)
             out.append(TruthWave(int(rid), float(p), float(v), height, float(arr),
                                  float(arr - t) if np.isfinite(arr) else math.nan, cs))

@@ -289,8 +289,8 @@ class WaveLineParams:
     merge_rho_px: float = 4.0  # perpendicular distance of the other segment's endpoints
     merge_gap_px: float = 40.0  # along-line gap between the segments
     max_lines: int = 30
-    min_crest_length_m: float = 2.0  # m, lines shorter than this on the sea plane (px length x
-    #   range / fx) are dropped, ~ 1/7 of the dominant wavelength (14 m at Tp 3 s); 0 = off
+    min_crest_length_m: float = 2.0  # m, shortest line on the sea plane (px length x range / fx); 0 = off
+    #   (about 1/7 of the dominant wavelength, 14 m at Tp 3 s)
     # --- horizon
     horizon_margin_px: float = 2.0  # lines must lie this far below the horizon
     # --- direction filter

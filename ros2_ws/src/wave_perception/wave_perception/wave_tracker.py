@@ -151,8 +151,8 @@ class TrackerParams:
     delete_llr: float = -3.0  # tentative track deleted below this score
     confirm_hits: int = 3  # minimum hits before confirmation
     confirm_speed_std: float = 1.5  # m/s, a track is confirmed only once its speed is this certain
-    confirm_speed_rel: float = 0.25  # ... and at most this fraction of max(|speed|, confirm_speed_floor)
-    confirm_speed_floor: float = 4.0  # m/s (below it the speed std must be <= 0.25 x 4 = 1 m/s)
+    confirm_speed_rel: float = 0.25  # a track is confirmed only once its speed std is <= this x max(|speed|, floor)
+    confirm_speed_floor: float = 4.0  # m/s, the floor of that relative test (0.25 x 4 = 1 m/s for slow crests)
     max_misses: int = 3  # confirmed track deleted after more consecutive misses than this
     reference: str = "horizon"  # 'horizon' | 'imu' | 'none' (reported in the snapshot)
 

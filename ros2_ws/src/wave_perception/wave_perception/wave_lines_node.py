@@ -5,14 +5,14 @@ Subscribes to ``stereo/disparity`` and ``stereo/confidence`` (paired by stamp), 
 with ``source: rgb`` also ``stereo/left/image_raw``. Publishes ``waves/lines``
 (wave_stereo_msgs/WaveLineArray, reliable, depth 10) with the disparity's header.
 
-Motion reference (``reference`` parameter): ``horizon`` uses the detected horizon of the same
-frame; ``imu`` the IMU attitude at the frame's capture time (clock offset and camera mounting
-from the camera-IMU calibration parameters); ``auto`` (default) the horizon when there is a
-fresh valid one, else the IMU, else the nominal camera attitude, saying so once per change.
+Motion reference (``reference`` parameter; chosen by motion_reference.MotionReference):
+``horizon`` uses the detected horizon of the same frame; ``imu`` the IMU attitude at the frame's
+capture time (clock offset and camera mounting from the camera-IMU calibration parameters);
+``auto`` (default) the horizon when there is a fresh valid one, else the IMU, else the nominal
+camera attitude, saying so once per change.
 """
 from __future__ import annotations
 
-import bisect
 import math
 import sys
 from collections import deque
@@ -25,12 +25,12 @@ from sensor_msgs.msg import CameraInfo, Image, Imu
 from stereo_msgs.msg import DisparityImage
 from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, WaveLine, WaveLineArray
 
-from wave_perception.attitude import camera_attitude_from_imu
 from wave_perception.image_msgs import image_to_array, to_gray
+from wave_perception.motion_reference import MotionReference
 from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, stamp_ns
 from wave_perception.stamp_sync import StampSynchronizer
 from wave_perception.stereo import StereoGeometry
-from wave_perception.wave_lines import CameraModel, WaveLineDetector, WaveLineParams, horizon_from_attitude
+from wave_perception.wave_lines import CameraModel, WaveLineDetector, WaveLineParams
 
 #: WaveLineParams fields that are tuples (not ROS parameter types); their defaults stand
 _TUPLE_FIELDS = ('size_quantiles', 'disparity_band_px')
@@ -64,21 +64,17 @@ class WaveLinesNode(Node):
         self.nominal_roll = math.radians(d('nominal_roll_deg', 0.0, 'deg, camera roll on a calm sea'))
         self.nominal_pitch = math.radians(d('nominal_pitch_deg', -8.0,
                                             'deg, camera pitch on a calm sea (positive = looking up)'))
-        self.reference = d('reference', 'auto', "'auto', 'horizon', 'imu' or 'none': how boat motion is removed")
-        if self.reference not in ('auto', *REFERENCES):
-            raise ValueError(f"reference must be auto, horizon, imu or none, got {self.reference!r}")
-        self.horizon_max_age = d('horizon_max_age', 0.15, 's, a horizon older than this (vs the frame) is stale')
-        self.mount_roll = d('camera_imu_roll_offset', 0.0, 'rad, camera body roll in the IMU body')
-        self.mount_pitch = d('camera_imu_pitch_offset', math.radians(8.0),
-                             'rad, camera body pitch in the IMU body (positive = camera looks down)')
-        self.imu_offset_ns = int(d('camera_imu_time_offset', 0.0, 's, IMU clock minus camera clock') * 1e9)
+        self.motion = MotionReference(
+            d('reference', 'auto', "'auto', 'horizon', 'imu' or 'none': how boat motion is removed"),
+            d('horizon_max_age', 0.15, 's, a horizon older than this (vs the frame) is stale'),
+            d('camera_imu_roll_offset', 0.0, 'rad, camera body roll in the IMU body'),
+            d('camera_imu_pitch_offset', math.radians(8.0),
+              'rad, camera body pitch in the IMU body (positive = camera looks down)'),
+            int(d('camera_imu_time_offset', 0.0, 's, IMU clock minus camera clock') * 1e9))
         self.detector = WaveLineDetector(self.params)
         self.drops = InputDrops(self)
         self.sync = StampSynchronizer(tolerance_ns=0, queue_size=5)
         self.infos: dict[str, CameraInfo | None] = {'left': None, 'right': None}
-        self.horizons: deque[HorizonLine] = deque(maxlen=20)
-        self.imu_stamps: deque[int] = deque(maxlen=500)
-        self.imu_quats: deque[tuple] = deque(maxlen=500)
         self.images: deque[Image] = deque(maxlen=5)
         self.last_stamp = -1
         self._said_reference: str | None = None
@@ -91,7 +87,8 @@ class WaveLinesNode(Node):
                                      lambda m: self._pair('right', stamp_ns(m.header.stamp), m), reliable)
         else:
             self.create_subscription(Image, 'stereo/left/image_raw', lambda m: self.images.append(m), sensor)
-        self.create_subscription(HorizonLine, 'horizon', lambda m: self.horizons.append(m), reliable)
+        self.create_subscription(HorizonLine, 'horizon', lambda m: self.motion.add_horizon(
+            stamp_ns(m.header.stamp), m.slope, m.intercept, m.valid), reliable)
         self.create_subscription(Imu, 'imu/data', self._on_imu, sensor)
         self.create_subscription(CameraInfo, 'stereo/left/camera_info', lambda m: self._on_info('left', m), sensor)
         self.create_subscription(CameraInfo, 'stereo/right/camera_info', lambda m: self._on_info('right', m), sensor)
@@ -105,8 +102,7 @@ class WaveLinesNode(Node):
         if not all(math.isfinite(x) for x in (q.x, q.y, q.z, q.w)):
             self.drops.drop('imu/data', 'non-finite orientation')
             return
-        self.imu_stamps.append(stamp_ns(msg.header.stamp))
-        self.imu_quats.append((q.x, q.y, q.z, q.w))
+        self.motion.add_imu(stamp_ns(msg.header.stamp), (q.x, q.y, q.z, q.w))
 
     def _pair(self, side: str, stamp: int, msg) -> None:
         if self.params.source == 'rgb':
@@ -127,32 +123,6 @@ class WaveLinesNode(Node):
         return CameraModel(fx, fy, cx, cy, float(disparity.t), self.camera_height, self.nominal_roll,
                            self.nominal_pitch, axis)
 
-    def _horizon_at(self, stamp: int) -> HorizonLine | None:
-        fresh = [h for h in self.horizons if h.valid and abs(stamp_ns(h.header.stamp) - stamp) <= self.horizon_max_age * 1e9]
-        return min(fresh, key=lambda h: abs(stamp_ns(h.header.stamp) - stamp)) if fresh else None
-
-    def _imu_at(self, stamp: int) -> tuple | None:
-        if not self.imu_stamps:
-            return None
-        t = stamp + self.imu_offset_ns
-        stamps = list(self.imu_stamps)
-        i = bisect.bisect_left(stamps, t)
-        best = min((j for j in (i - 1, i) if 0 <= j < len(stamps)), key=lambda j: abs(stamps[j] - t))
-        return self.imu_quats[best] if abs(stamps[best] - t) <= 50_000_000 else None
-
-    def _reference(self, stamp: int, camera: CameraModel) -> tuple[str, tuple[float, float] | None]:
-        """(reference used, horizon line (slope, intercept) or None)."""
-        if self.reference in ('auto', 'horizon'):
-            h = self._horizon_at(stamp)
-            if h is not None:
-                return 'horizon', (h.slope, h.intercept)
-        if self.reference in ('auto', 'imu'):
-            q = self._imu_at(stamp)
-            if q is not None:
-                roll, pitch = camera_attitude_from_imu(q, self.mount_roll, self.mount_pitch)
-                return 'imu', horizon_from_attitude(roll, pitch, camera)
-        return 'none', None
-
     def _process(self, disparity: DisparityImage, confidence: Image | None) -> None:
         topic = 'stereo/disparity'
         stamp = stamp_ns(disparity.header.stamp)
@@ -164,7 +134,7 @@ class WaveLinesNode(Node):
             disp = image_to_array(disparity.image).astype(np.float32)
             disp = np.where(disp >= disparity.min_disparity, disp, np.nan)
             conf = image_to_array(confidence) if confidence is not None else None
-            used, horizon = self._reference(stamp, camera)
+            used, horizon = self.motion.select(stamp, camera)
             if used != self._said_reference:
                 text = {'horizon': 'using the detected horizon as the motion reference',
                         'imu': 'no fresh horizon: using the IMU attitude as the motion reference',

@@ -1,0 +1,88 @@
+"""Which motion reference a frame's wave lines use: the detected horizon, the IMU, or neither.
+
+Plain module behind the wave_lines node (no ROS). Stamps are ROS time in integer ns.
+
+* ``horizon``: the valid horizon line whose stamp is nearest to the frame's, if within
+  ``horizon_max_age_s``; the camera attitude is then exact from the line, so the boat's pitch
+  and roll cancel.
+* ``imu``: the IMU orientation nearest to the frame's capture time on the IMU clock (frame stamp
+  + ``imu_time_offset_ns``), if within ``imu_max_gap_ns``, turned into the camera's attitude with
+  the camera-IMU mounting (``attitude.camera_attitude_from_imu``) and then into the horizon line
+  that attitude implies.
+* ``auto``: the horizon if there is one, else the IMU, else ``none`` (the nominal attitude).
+"""
+from __future__ import annotations
+
+import bisect
+from collections import deque
+
+from .attitude import camera_attitude_from_imu
+from .wave_lines import CameraModel, horizon_from_attitude
+
+MODES = ("auto", "horizon", "imu", "none")
+
+
+class MotionReference:
+    """Recent horizon lines and IMU orientations, and the choice between them per frame.
+
+    mode: one of MODES; horizon_max_age_s: s; mount_roll, mount_pitch: rad, the camera body in
+    the IMU body; imu_time_offset_ns: IMU clock minus camera clock; imu_max_gap_ns: the nearest
+    IMU sample must be this close to the frame.
+    """
+
+    def __init__(self, mode: str = "auto", horizon_max_age_s: float = 0.15, mount_roll: float = 0.0,
+                 mount_pitch: float = 0.0, imu_time_offset_ns: int = 0, imu_max_gap_ns: int = 50_000_000,
+                 horizons: int = 20, imu_samples: int = 500) -> None:
+        if mode not in MODES:
+            raise ValueError(f"reference must be one of {', '.join(MODES)}, got {mode!r}")
+        if not horizon_max_age_s >= 0:
+            raise ValueError(f"horizon_max_age must be >= 0 s, got {horizon_max_age_s!r}")
+        self.mode = mode
+        self.horizon_max_age_ns = int(horizon_max_age_s * 1e9)
+        self.mount_roll, self.mount_pitch = float(mount_roll), float(mount_pitch)
+        self.imu_time_offset_ns = int(imu_time_offset_ns)
+        self.imu_max_gap_ns = int(imu_max_gap_ns)
+        self._horizons: deque[tuple[int, float, float]] = deque(maxlen=horizons)
+        self._imu_stamps: deque[int] = deque(maxlen=imu_samples)
+        self._imu_quats: deque[tuple[float, float, float, float]] = deque(maxlen=imu_samples)
+
+    def add_horizon(self, stamp_ns: int, slope: float, intercept: float, valid: bool = True) -> None:
+        """A detected horizon v = slope u + intercept (px) of the frame captured at stamp_ns."""
+        if valid:
+            self._horizons.append((int(stamp_ns), float(slope), float(intercept)))
+
+    def add_imu(self, stamp_ns: int, quat_xyzw: tuple[float, float, float, float]) -> None:
+        """An IMU orientation (ENU/FLU quaternion x, y, z, w) at stamp_ns on the IMU clock."""
+        self._imu_stamps.append(int(stamp_ns))
+        self._imu_quats.append(tuple(float(x) for x in quat_xyzw))
+
+    def horizon_at(self, stamp_ns: int) -> tuple[float, float] | None:
+        """(slope, intercept) of the fresh horizon nearest to stamp_ns, or None."""
+        fresh = [h for h in self._horizons if abs(h[0] - stamp_ns) <= self.horizon_max_age_ns]
+        if not fresh:
+            return None
+        best = min(fresh, key=lambda h: abs(h[0] - stamp_ns))
+        return best[1], best[2]
+
+    def imu_at(self, stamp_ns: int) -> tuple[float, float, float, float] | None:
+        """The IMU orientation nearest to the frame's capture time (IMU clock), or None."""
+        if not self._imu_stamps:
+            return None
+        t = stamp_ns + self.imu_time_offset_ns
+        stamps = list(self._imu_stamps)
+        i = bisect.bisect_left(stamps, t)
+        best = min((j for j in (i - 1, i) if 0 <= j < len(stamps)), key=lambda j: abs(stamps[j] - t))
+        return self._imu_quats[best] if abs(stamps[best] - t) <= self.imu_max_gap_ns else None
+
+    def select(self, stamp_ns: int, camera: CameraModel) -> tuple[str, tuple[float, float] | None]:
+        """(reference used: 'horizon' | 'imu' | 'none', horizon line (slope, intercept) or None)."""
+        if self.mode in ("auto", "horizon"):
+            h = self.horizon_at(stamp_ns)
+            if h is not None:
+                return "horizon", h
+        if self.mode in ("auto", "imu"):
+            q = self.imu_at(stamp_ns)
+            if q is not None:
+                roll, pitch = camera_attitude_from_imu(q, self.mount_roll, self.mount_pitch)
+                return "imu", horizon_from_attitude(roll, pitch, camera)
+        return "none", None

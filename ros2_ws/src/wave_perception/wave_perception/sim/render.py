@@ -577,36 +577,45 @@ class StereoRenderer:
         el = np.array([-math.sin(yaw), math.cos(yaw)])
         ox, oy = grid['origin']
         out: list[CrestLine] = []
-        for li, slc in enumerate(ndimage.find_objects(lab), start=1):
-            if slc is None:
+        # all ridge points, grouped by crest and, within a crest, one per grid row (the highest):
+        # the crest as a function of the lateral coordinate, ordered along it
+        iy, ix = np.nonzero(mask)
+        lb = lab[iy, ix]
+        order = np.lexsort((-eta[iy, ix], iy, lb))
+        iy, ix, lb = iy[order], ix[order], lb[order]
+        first = np.r_[True, (lb[1:] != lb[:-1]) | (iy[1:] != iy[:-1])]
+        iy, ix, lb = iy[first], ix[first], lb[first]
+        # sub-cell crest position along x: parabola through three samples
+        y0, y1, y2 = eta[iy, ix - 1], eta[iy, ix], eta[iy, ix + 1]
+        den = y0 - 2 * y1 + y2
+        off = np.where(den < 0, 0.5 * (y0 - y2) / np.where(den < 0, den, -1.0), 0.0)
+        lx = xs[ix] + off * sp
+        ly = ys[iy]
+        wz_all = y1 - 0.25 * (y0 - y2) * off
+        wx_all = ox + lx * ef[0] + ly * el[0]
+        wy_all = oy + lx * ef[1] + ly * el[1]
+        ph_all = prom[iy, ix]
+        starts = np.flatnonzero(np.r_[True, lb[1:] != lb[:-1]])
+        ends = np.r_[starts[1:], len(lb)]
+        for a, b in zip(starts, ends):
+            if b - a < 4 or (iy[b - 1] - iy[a]) * sp < max(4 * sp, 1.0):
                 continue
-            iy, ix = np.nonzero(lab[slc] == li)
-            if len(iy) < 4:
-                continue
-            iy = iy + slc[0].start
-            ix = ix + slc[1].start
-            # one ridge point per grid row (the highest): the crest as a function of the lateral
-            # coordinate, ordered along it
-            order = np.lexsort((-eta[iy, ix], iy))
-            iy, ix = iy[order], ix[order]
-            first = np.r_[True, iy[1:] != iy[:-1]]
-            iy, ix = iy[first], ix[first]
-            if len(iy) < 4 or (iy[-1] - iy[0]) * sp < max(4 * sp, 1.0):
-                continue
-            y0, y1, y2 = eta[iy, ix - 1], eta[iy, ix], eta[iy, ix + 1]
-            den = y0 - 2 * y1 + y2
-            off = np.where(den < 0, 0.5 * (y0 - y2) / np.where(den < 0, den, -1.0), 0.0)
-            lx = xs[ix] + off * sp
-            ly = ys[iy]
-            wz = y1 - 0.25 * (y0 - y2) * off
-            wx = ox + lx * ef[0] + ly * el[0]
-            wy = oy + lx * ef[1] + ly * el[1]
-            ex, ey, ez = self._visible_edge(grid, C_left, wx, wy, wz)
-            pts = np.stack([ex, ey, ez, prom[iy, ix], wx, wy, wz], axis=1)
-            c = CrestLine(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(wz.max()), float(prom[iy, ix].max()),
+            wx, wy, wz, ph = wx_all[a:b], wy_all[a:b], wz_all[a:b], ph_all[a:b]
+            c = CrestLine(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(wz.max()), float(ph.max()),
                           float(np.hypot(wx[-1] - wx[0], wy[-1] - wy[0])), math.nan, math.nan, 0, False)
-            c.ridge_points = pts
+            c.ridge_points = np.stack([wx, wy, wz, ph, wx, wy, wz], axis=1)
             out.append(c)
+        if out:
+            # the visible edge of every ridge point at once (columns 0-2; 4-6 keep the ridge)
+            allp = np.concatenate([c.ridge_points for c in out])
+            ex, ey, ez = self._visible_edge(grid, C_left, allp[:, 4], allp[:, 5], allp[:, 6])
+            k = 0
+            for c in out:
+                n = len(c.ridge_points)
+                c.ridge_points[:, 0] = ex[k:k + n]
+                c.ridge_points[:, 1] = ey[k:k + n]
+                c.ridge_points[:, 2] = ez[k:k + n]
+                k += n
         self._crest_grid = grid
         self._crest_yaw = boat_yaw
         return out
@@ -671,13 +680,21 @@ class StereoRenderer:
         H, W = depth.shape
         grid = getattr(self, '_crest_grid', None)
         out: list[CrestLine] = []
+        if not crests:
+            return out
+        # the visible edges of all crests in both cameras at once
+        allp = np.concatenate([c.ridge_points[:, :3] for c in crests])
+        u_all, v_all, z_all = project(K, R_wc, C_left, allp)
+        ur, vr, zr = project(K, R_wc, C_right, allp)
+        # seen by both cameras: a crest outside the other image has no disparity
+        inside_all = ((z_all > 0.05) & (u_all >= 0) & (u_all <= W - 1) & (v_all >= 0) & (v_all <= H - 1)
+                      & (zr > 0.05) & (ur >= 0) & (ur <= W - 1) & (vr >= 0) & (vr <= H - 1))
+        k0 = 0
         for c in crests:
             pts = c.ridge_points
-            u, v, z = project(K, R_wc, C_left, pts[:, :3])   # the visible edge of the crest
-            ur, vr, zr = project(K, R_wc, C_right, pts[:, :3])
-            # seen by both cameras: a crest outside the other image has no disparity
-            inside = ((z > 0.05) & (u >= 0) & (u <= W - 1) & (v >= 0) & (v <= H - 1)
-                      & (zr > 0.05) & (ur >= 0) & (ur <= W - 1) & (vr >= 0) & (vr <= H - 1))
+            sl = slice(k0, k0 + len(pts))
+            k0 += len(pts)
+            u, v, z, inside = u_all[sl], v_all[sl], z_all[sl], inside_all[sl]
             ui = np.clip(np.rint(u), 0, W - 1).astype(int)
             vi = np.clip(np.rint(v), 0, H - 1).astype(int)
             # the edge pixel itself may show the crest's own face or the water beyond it
@@ -702,8 +719,10 @@ class StereoRenderer:
                 for a, b in _split_polyline(uv, CREST_PIECE_TOL_PX):
                     q = uv[a:b + 1]
                     cen = q.mean(axis=0)
-                    _, _, vt = np.linalg.svd(q - cen, full_matrices=False)
-                    d = vt[0]
+                    r = q - cen
+                    ang = 0.5 * math.atan2(2.0 * float(r[:, 0] @ r[:, 1]),
+                                           float(r[:, 0] @ r[:, 0]) - float(r[:, 1] @ r[:, 1]))
+                    d = np.array([math.cos(ang), math.sin(ang)])   # principal axis (total least squares)
                     tt = (q - cen) @ d
                     if tt.max() - tt.min() < CREST_MIN_PIECE_PX:
                         continue
@@ -718,51 +737,50 @@ class StereoRenderer:
                     cb, sb = math.cos(self._crest_yaw), math.sin(self._crest_yaw)
                     bearing = math.atan2(-sb * dxy[0] + cb * dxy[1], cb * dxy[0] + sb * dxy[1])
                     length = float(np.hypot(*(piece[-1, 4:6] - piece[0, 4:6])))
-                    sh_l = self._shadow(grid, C_left, cm[:2], float(cm[2])) if grid is not None else math.nan
-                    sh_o = self._shadow(grid, C_right, cm[:2], float(cm[2])) if grid is not None else math.nan
                     n_occ = self._occluded_band(occl, e1[0], e1[1], e2[0], e2[1])
                     out.append(CrestLine(float(e1[0]), float(e1[1]), float(e2[0]), float(e2[1]),
                                          float(np.hypot(*dxy)), bearing, float(piece[j, 6]), float(piece[j, 3]),
-                                         length, sh_l, sh_o, n_occ, n_occ >= 3,
+                                         length, math.nan, math.nan, n_occ, n_occ >= 3,
                                          (float(cm[0]), float(cm[1]), float(cm[2]))))
+        if out and grid is not None:
+            mids = np.array([c.midpoint_world for c in out])
+            for side, C in (('shadow_length', C_left), ('shadow_length_other', C_right)):
+                for c, sh in zip(out, self._shadows(grid, C, mids[:, :2], mids[:, 2])):
+                    setattr(c, side, float(sh))
         return sorted(out, key=lambda c: c.range)
 
-    def _clip_segment(self, K, R_wc, C, p1, p2):
-        """Clip a world segment to the left image (in front of the camera); returns pixel endpoints or None."""
-        ts = np.linspace(0, 1, 65)
-        pts = p1[None, :] + ts[:, None] * (p2 - p1)[None, :]
-        u, v, z = project(K, R_wc, C, pts)
-        W, H = self.rig.width, self.rig.height
-        ok = (z > 0.05) & (u >= 0) & (u <= W - 1) & (v >= 0) & (v <= H - 1)
-        if ok.sum() < 2:
-            return None
-        i = np.nonzero(ok)[0]
-        return (u[i[0]], v[i[0]]), (u[i[-1]], v[i[-1]])
-
-    def _shadow(self, grid: dict, C: np.ndarray, cen: np.ndarray, zc: float) -> float:
-        """Length (m) of water behind the crest at cen hidden from the camera at C along its line of sight."""
-        d = cen - C[:2]
-        rc = float(np.hypot(*d))
-        if rc < 1e-3 or zc >= C[2]:
-            return math.nan
-        u = d / rc
-        rs = rc + np.arange(1, 400) * grid['dxs'] * 0.5
-        pts = C[:2][None, :] + rs[:, None] * u[None, :]
+    def _shadows(self, grid: dict, C: np.ndarray, cens: np.ndarray, zcs: np.ndarray) -> np.ndarray:
+        """Length (m) of water behind each crest point cens (P, 2), zcs (P,) hidden from the camera
+        at C along its line of sight (NaN where the camera is not above the crest or the line of
+        sight leaves the grid at once)."""
+        cens = np.asarray(cens, float).reshape(-1, 2)
+        zcs = np.asarray(zcs, float).reshape(-1)
+        out = np.full(len(cens), math.nan)
+        d = cens - C[:2]
+        rc = np.hypot(d[:, 0], d[:, 1])
+        ok = (rc >= 1e-3) & (zcs < C[2])
+        if not ok.any():
+            return out
+        d, rc, zc = d[ok], rc[ok], zcs[ok]
+        u = d / rc[:, None]
+        rs = rc[:, None] + np.arange(1, 400)[None, :] * grid['dxs'] * 0.5          # (P, 399)
+        px = C[0] + rs * u[:, 0:1]
+        py = C[1] + rs * u[:, 1:2]
         yaw = grid['yaw']
-        ef = np.array([math.cos(yaw), math.sin(yaw)])
-        el = np.array([-math.sin(yaw), math.cos(yaw)])
-        rel = pts - grid['origin']
-        gx = (rel @ ef - grid['xs0']) / grid['dxs']
-        gy = (rel @ el - grid['ys0']) / grid['dxs']
+        rx, ry = px - grid['origin'][0], py - grid['origin'][1]
+        gx = (rx * math.cos(yaw) + ry * math.sin(yaw) - grid['xs0']) / grid['dxs']
+        gy = (rx * -math.sin(yaw) + ry * math.cos(yaw) - grid['ys0']) / grid['dxs']
         inside = (gx >= 0) & (gx <= grid['nx'] - 1) & (gy >= 0) & (gy <= grid['ny'] - 1)
-        if not inside.any():
-            return math.nan
         e = ndimage.map_coordinates(grid['eta'], [gy, gx], order=1, mode='nearest')
-        zray = C[2] - (C[2] - zc) * rs / rc
-        seen = np.nonzero((e >= zray) & inside)[0]
-        if len(seen) == 0:
-            return float(rs[np.nonzero(inside)[0][-1]] - rc)
-        return float(rs[seen[0]] - rc)
+        zray = C[2] - (C[2] - zc)[:, None] * rs / rc[:, None]
+        seen = (e >= zray) & inside
+        any_in, any_seen = inside.any(axis=1), seen.any(axis=1)
+        last_in = inside.shape[1] - 1 - np.argmax(inside[:, ::-1], axis=1)
+        first_seen = np.argmax(seen, axis=1)
+        k = np.where(any_seen, first_seen, last_in)
+        res = rs[np.arange(len(rs)), k] - rc
+        out[np.flatnonzero(ok)] = np.where(any_in, res, math.nan)
+        return out
 
     @staticmethod
     def _occluded_band(occl: np.ndarray, u1, v1, u2, v2, band: int = 8) -> int:

@@ -51,7 +51,9 @@ Known limits (measured, see the tests):
   running): 145-180 ms CPU per pair (old 290-350 ms), 1.9-10.2 pairs/s wall clock (old
   1.5-3.4; the spread is the other jobs). Single-thread CPU per pair (minimum over frames):
   both cameras' column walk + shading 54 ms, mapping into the real image 19 ms, surface grid
-  12 ms, crest lines 8 ms (computed while the cameras render), occlusion 3 ms, the rest ~8 ms;
+  12 ms, crest lines 8 ms (computed while the cameras render; the visible-edge crest truth now,
+  by cProfile, ~25 ms there and ~20 ms after rendering: 8.2 pairs/s at load 0.5), occlusion 3 ms,
+  the rest ~8 ms;
   from these ~65 ms wall per pair (~15 pairs/s) would follow on two idle cores (an estimate:
   the machine was never idle while this was measured). The grid product is a single-threaded
   compiled loop because OpenBLAS worker threads keep spinning after each product (~25 ms CPU

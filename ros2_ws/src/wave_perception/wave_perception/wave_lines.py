@@ -46,9 +46,10 @@ Pipeline of :meth:`WaveLineDetector.detect`:
    Score = (fraction of the segment covered by edge pixels) x min(1, length /
    score_full_length_px) x (1 - 0.5 deviation / direction_tol).
    A line shorter than ``min_crest_length_m`` on the sea plane (px length x range / fx) is
-   dropped: near the camera a 30 px fragment is a few cm of water, not a wave's crest (on the
-   simulated default sea, 14 m peak wavelength, 2 m raised precision from 0.72-0.73 to 0.87-0.88
-   for 1-2 points of recall).
+   dropped: near the camera a 30 px fragment is a few cm of water, not a wave's crest (simulated
+   default sea, 14 m peak wavelength, 30 s scene: 1.5 m raised precision from 0.72 to 0.88 for 3
+   points of recall; with the lower jump and gap settings that win recall back, 2 m instead of
+   1.5 m gave precision 0.87 against 0.84 for 1 point of recall).
 
 Image coordinates: pixels of the rectified left image, origin at the centre of the top-left
 pixel, u right, v down.  Hough convention (OpenCV): the line is u*cos(theta) + v*sin(theta) = rho,
@@ -332,6 +333,8 @@ class WaveLineParams:
         q1, q2 = self.size_quantiles
         if not 0.0 < q1 < q2 < 1.0:
             raise ValueError(f"params: size_quantiles must satisfy 0 < q1 < q2 < 1, got {self.size_quantiles}")
+        if not self.min_crest_length_m >= 0:
+            raise ValueError(f"params: min_crest_length_m must be >= 0, got {self.min_crest_length_m}")
         b0, b1 = self.disparity_band_px
         if not 0 <= b0 <= b1:
             raise ValueError(f"params: disparity_band_px must satisfy 0 <= lo <= hi, got {self.disparity_band_px}")

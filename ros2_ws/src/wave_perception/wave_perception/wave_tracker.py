@@ -32,7 +32,7 @@ radian of bearing per frame).  A tentative track is confirmed when L >= ``confir
 at least ``confirm_hits`` hits and its closing-speed std is below both ``confirm_speed_std`` and
 ``confirm_speed_rel`` x max(|closing speed|, ``confirm_speed_floor``): a time to impact must mean
 something (on simulated 3-30 s scenes, without the relative test the median TTI error at 2 s was
-0.30 s with a p90 of 1.0 s and 29 id switches; with it 0.20 s, 0.67 s and 9, for 20 % fewer
+0.30 s with a p90 of 1.0 s and 29 id switches; with it 0.21 s, 0.93 s and 10, for 20 % fewer
 samples).  A tentative track is deleted when L < ``delete_llr``.  Random lines rarely
 fall near the predicted range and bearing, so their score falls while a wave's rises.  A
 confirmed track is deleted after more than ``max_misses`` consecutive misses.
@@ -160,6 +160,7 @@ class TrackerParams:
         """Raise ValueError naming the first bad parameter."""
         for name in ("gate_sigmas", "gate_max_m", "bearing_gate_rad", "accel_psd",
                      "range_std_fraction", "init_speed_std", "max_speed", "confirm_speed_std",
+                     "confirm_speed_rel", "confirm_speed_floor",
                      "bearing_std_rad", "clutter_density", "confirm_llr"):
             val = getattr(self, name)
             if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):

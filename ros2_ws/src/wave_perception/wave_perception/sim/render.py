@@ -368,7 +368,7 @@ class StereoRenderer:
         occl, oof = self._occlusion(disp, depth, depth_r)
         hz = horizon_line(rig.K, R_wc)
         res = StereoRender(left, right, disp, depth, depth_r, occl, oof, outs[0][1] > 0.5, hz)
-        res.crests = self._finish_crests(crests, C_left, C_right, R_wc, depth, occl)
+        res.crests = self._finish_crests(crests, grid, boat_yaw, C_left, C_right, R_wc, depth, occl)
         return res
 
     def _render_camera(self, t: float, C: np.ndarray, canvas, grid: dict, R_wl: np.ndarray, centre: np.ndarray,
@@ -546,9 +546,10 @@ class StereoRenderer:
         A ridge point is a local maximum of eta along the horizontal viewing axis (grid x), above
         the mean level, whose trough-to-crest height along that axis (troughs: the lowest points on
         either side before a higher crest, _kernels.crest_height) is >= crest_min_height;
-        ridge points 8-connected on the grid form one crest. Positions are refined to sub-cell accuracy by a parabola through three samples. The image segments
-        are made after rendering (_finish_crests), where the depth map tells which ridge points
-        the left camera sees; until then each CrestLine holds its ridge points only.
+        ridge points 8-connected on the grid form one crest. Positions are refined to sub-cell
+        accuracy by a parabola through three samples. The image segments are made after rendering
+        (_finish_crests, on the same grid), where the depth map tells which ridge points the left
+        camera sees; until then each CrestLine holds its ridge points only.
         """
         if self.hs <= 0:
             return []
@@ -618,8 +619,6 @@ class StereoRenderer:
                 c.ridge_points[:, 1] = ey[k:k + n]
                 c.ridge_points[:, 2] = ez[k:k + n]
                 k += n
-        self._crest_grid = grid
-        self._crest_yaw = boat_yaw
         return out
 
     def _visible_edge(self, grid: dict, C: np.ndarray, wx: np.ndarray, wy: np.ndarray, wz: np.ndarray):
@@ -666,8 +665,9 @@ class StereoRenderer:
         i = np.arange(len(wx))
         return px[i, best], py[i, best], e[i, best]
 
-    def _finish_crests(self, crests: list[CrestLine], C_left: np.ndarray, C_right: np.ndarray, R_wc: np.ndarray,
-                       depth: np.ndarray, occl: np.ndarray) -> list[CrestLine]:
+    def _finish_crests(self, crests: list[CrestLine], grid: dict, boat_yaw: float, C_left: np.ndarray,
+                       C_right: np.ndarray, R_wc: np.ndarray, depth: np.ndarray,
+                       occl: np.ndarray) -> list[CrestLine]:
         """Image segments of the visible parts of each ridge (one CrestLine per straight piece).
 
         An edge point is visible when it projects into both images and no nearer water covers
@@ -680,7 +680,6 @@ class StereoRenderer:
         """
         K = self.rig.K
         H, W = depth.shape
-        grid = getattr(self, '_crest_grid', None)
         out: list[CrestLine] = []
         if not crests:
             return out
@@ -711,8 +710,7 @@ class StereoRenderer:
             # a run also ends where the ridge jumps (two branches of one component, e.g. at a
             # crest junction, whose highest points alternate from one grid row to the next)
             step = np.hypot(np.diff(pts[:, 4]), np.diff(pts[:, 5]))
-            sp = grid['dxs'] if grid is not None else np.inf
-            jump = np.r_[step > 2.5 * sp, False]
+            jump = np.r_[step > 2.5 * grid['dxs'], False]
             breaks = np.flatnonzero((np.diff(idx) > 1) | jump[idx[:-1]])
             for run in np.split(idx, breaks + 1):
                 if len(run) < 2:
@@ -736,7 +734,7 @@ class StereoRenderer:
                     j = int(np.argmax(piece[:, 6]))
                     cm = piece[len(piece) // 2, 4:7]          # the ridge under the piece's middle
                     dxy = cm[:2] - C_left[:2]
-                    cb, sb = math.cos(self._crest_yaw), math.sin(self._crest_yaw)
+                    cb, sb = math.cos(boat_yaw), math.sin(boat_yaw)
                     bearing = math.atan2(-sb * dxy[0] + cb * dxy[1], cb * dxy[0] + sb * dxy[1])
                     length = float(np.hypot(*(piece[-1, 4:6] - piece[0, 4:6])))
                     n_occ = self._occluded_band(occl, e1[0], e1[1], e2[0], e2[1])
@@ -744,7 +742,7 @@ class StereoRenderer:
                                          float(np.hypot(*dxy)), bearing, float(piece[j, 6]), float(piece[j, 3]),
                                          length, math.nan, math.nan, n_occ, n_occ >= 3,
                                          (float(cm[0]), float(cm[1]), float(cm[2]))))
-        if out and grid is not None:
+        if out:
             mids = np.array([c.midpoint_world for c in out])
             for side, C in (('shadow_length', C_left), ('shadow_length_other', C_right)):
                 for c, sh in zip(out, self._shadows(grid, C, mids[:, :2], mids[:, 2])):

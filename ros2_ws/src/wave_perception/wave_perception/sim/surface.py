@@ -23,6 +23,7 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from . import _kernels
 from .spectrum import WaveComponents
@@ -235,7 +236,6 @@ class CentrelineCrests:
         s_pad = np.concatenate([s[0] - self.dx * np.arange(pad, 0, -1), s, s[-1] + self.dx * np.arange(1, pad + 1)])
         raw = self.surface.line_field(self.bow0, self.heading, self.speed, s_pad, ts)
         if pad:
-            from scipy.ndimage import gaussian_filter1d, maximum_filter1d
             eta = gaussian_filter1d(raw, sig, axis=1, mode='nearest')[:, pad:-pad]
             peak = maximum_filter1d(raw, 2 * int(round(sig)) + 1, axis=1)[:, pad:-pad]   # raw crest near each point
         else:

@@ -466,8 +466,11 @@ def test_udp_loopback_heartbeat_ack_attitudes_timesync():
         assert abs(conv.clock.offset_ns() - vehicle.boot_epoch_ns) < 20_000_000
         synced = [s for s in samples if s.time_source == 'timesync']
         assert len(synced) >= 3
-        # An attitude is stamped when it was computed: just before it arrived.
-        assert all(-20_000_000 < s.recv_ns - s.stamp_ns < 20_000_000 for s in synced)
+        # An attitude is stamped when the vehicle computed it (its boot clock mapped to ours),
+        # not when it arrived: under load the datagrams queue, so arrival says little.
+        computed_ns = [vehicle.boot_epoch_ns + s.time_boot_ms * 1_000_000 for s in synced]
+        assert all(abs(s.stamp_ns - t) < 20_000_000 for s, t in zip(synced, computed_ns))
+        assert all(s.recv_ns >= t for s, t in zip(synced, computed_ns))
     finally:
         vehicle.stop_event.set()
         vehicle.join(timeout=3.0)

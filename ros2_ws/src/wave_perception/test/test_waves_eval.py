@@ -9,7 +9,7 @@ import pytest
 
 from wave_perception.wave_lines import CameraModel, horizon_from_attitude, project_sea_point
 from wave_perception.waves_eval import (Crest, EvalParams, LineScores, Segment, Track, TrackScores, Wave,
-                                        associate, count_id_switches, evaluate, frame_camera_height,
+                                        associate, count_id_switches, cv_floor, evaluate, frame_camera_height,
                                         is_match, line_match, main, sea_ranges, tti_bins)
 
 REPO = Path(__file__).resolve().parents[4]
@@ -165,6 +165,21 @@ def test_track_scores_tti_error_at_known_truth():
     assert s["tti_abs_error_median_s"]["5"] is None
     assert s["tti_kinematic_abs_error_median_s"]["5"] == pytest.approx(0.0)
     assert s["closing_speed_positive_fraction"] == 1.0
+
+
+def test_constant_velocity_floor_from_truth_alone():
+    from types import SimpleNamespace as W
+    # a crest 25 m ahead closing at 5 m/s now, but it slows down and arrives in 5.2 s: range /
+    # speed now says 5.0 s, 0.2 s off; a crest at 10 m and 5 m/s arriving in 2 s is exact; waves
+    # that never arrive or recede have no arrival-time truth and are left out
+    frames = [[W(arrives=True, range=25.0, closing_speed=5.0, time_to_impact=5.2),
+               W(arrives=True, range=10.0, closing_speed=5.0, time_to_impact=2.0),
+               W(arrives=False, range=12.0, closing_speed=5.0, time_to_impact=math.inf)],
+              [W(arrives=True, range=8.0, closing_speed=-1.0, time_to_impact=2.1)]]
+    fl = cv_floor(frames)
+    assert fl["5"]["median_s"] == pytest.approx(0.2) and fl["5"]["n"] == 1
+    assert fl["2"] == {"median_s": 0.0, "p90_s": 0.0, "n": 1}
+    assert fl["1"] == {"median_s": None, "p90_s": None, "n": 0}
 
 
 def test_track_not_approaching_counts_as_a_large_error():

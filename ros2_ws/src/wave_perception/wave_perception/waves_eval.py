@@ -43,6 +43,11 @@ Definitions (images: rectified left image, px, u right, v down):
   |TTI_track - TTI_truth| is binned at TTI_truth = 1, 2, 3, 5, 10 s (+-0.25 s); median and 90th
   percentile per bin, null where the scene has no such samples.  TTI_truth is the simulator's
   arrival time minus now (the crest's real future, not range / speed now).
+* Constant-velocity floor (``tti_cv_floor``): the same bins for the truth alone, |truth range /
+  truth closing speed now - TTI_truth| over every arriving truth wave of every scored frame.  A
+  crest speeds up and slows down in its group, so even a tracker that knew the range and speed
+  exactly would be off by this much by extrapolating them; it is the reference for the track
+  error at long TTI.
 * Id switches: per truth wave, the time-ordered ids of its associated confirmed tracks; every
   change of id counts one (a, a, b, b, a = 2).
 * By input: WaveLineDetector (parameters of the package's config/wave_lines.yaml) run here on
@@ -340,6 +345,20 @@ def tti_bins(truth_tti: Iterable[float], abs_err: Iterable[float], centres=TTI_C
     return out
 
 
+def cv_floor(frames: Iterable[Iterable], half_width: float = 0.25) -> dict:
+    """TTI error of constant-velocity extrapolation of the truth itself: per TTI bin,
+    {"median_s", "p90_s", "n"} of |range / closing_speed - time_to_impact| over the arriving,
+    approaching TruthWave messages of all frames (see the module docstring)."""
+    truth, err = [], []
+    for waves in frames:
+        for w in waves:
+            if w.arrives and w.closing_speed > 0 and math.isfinite(w.time_to_impact) and w.range > 0:
+                truth.append(float(w.time_to_impact))
+                err.append(abs(w.range / w.closing_speed - w.time_to_impact))
+    bins = tti_bins(truth, err, half_width=half_width)
+    return {k: {"median_s": bins[k][0], "p90_s": bins[k][1], "n": bins[k][2]} for k in TTI_KEYS}
+
+
 @dataclass
 class TrackScores:
     """Pooled track metrics over frames (see the module docstring)."""
@@ -628,6 +647,8 @@ def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None =
 
     line_sum = recorded.summary()
     trk_sum = tracks.summary()
+    trk_sum["tti_cv_floor"] = cv_floor((truth[st].waves for st in sorted(data["/waves/tracks"])
+                                        if st in truth), half_width=params.tti_half_width_s)
     out = {
         "precision": line_sum["precision"],
         "recall": line_sum["recall"],
@@ -741,6 +762,10 @@ def print_table(out: dict) -> None:
               f"{_fmt(out['tti_abs_error_p90_s'][k], '.2f'):>9}{'':>35}{tr['n_tti_kinematic_samples'][k]:>6}"
               f"{_fmt(tr['tti_kinematic_abs_error_median_s'][k], '.2f'):>9}"
               f"{_fmt(tr['tti_kinematic_abs_error_p90_s'][k], '.2f'):>9}")
+    fl = tr.get("tti_cv_floor")
+    if fl:
+        print("  constant-velocity floor (truth range / truth speed now vs arrival), median s: "
+              + ", ".join(f"{k} s {_fmt(fl[k]['median_s'], '.2f')} (n {fl[k]['n']})" for k in TTI_KEYS))
     print(f"  confirmed tracks {tr['n_confirmed_tracks']}, associated samples {tr['n_associated_samples']}, "
           f"truth waves tracked {tr['n_truth_waves_tracked']}, id switches {out['id_switches']}")
     print(f"  closing speed > 0 for approaching waves: {_fmt(tr['closing_speed_positive_fraction'])}, "

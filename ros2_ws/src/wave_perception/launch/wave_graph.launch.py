@@ -1,6 +1,7 @@
 """Start the wave-sensing graph on a machine with a full ROS 2 install (the Jetson).
 
 The node list is the same config/graph.yaml that `./wave run` uses. Optional arguments:
+  graph:=NAME  another graph YAML in the package's config/ (e.g. graph_wide_rig.yaml) or a path
   bag:=PATH    also replay a bag into the graph (bag_player)
   record:=PATH also record every topic into an MCAP bag (bag_recorder)
   use_sim_time:=true when replaying
@@ -17,7 +18,9 @@ from launch_ros.actions import Node
 
 def _nodes(context):
     share = Path(get_package_share_directory('wave_perception'))
-    graph = yaml.safe_load((share / 'config' / 'graph.yaml').read_text()) or {}
+    name = LaunchConfiguration('graph').perform(context)
+    path = Path(name) if Path(name).is_absolute() else share / 'config' / name
+    graph = yaml.safe_load(path.read_text()) or {}
     use_sim_time = LaunchConfiguration('use_sim_time').perform(context).lower() == 'true'
     actions = []
     for entry in graph.get('nodes') or []:
@@ -40,6 +43,8 @@ def _nodes(context):
 
 def generate_launch_description():
     return LaunchDescription([
+        DeclareLaunchArgument('graph', default_value='graph.yaml',
+                              description="graph YAML: a name in wave_perception's config/ or a path"),
         DeclareLaunchArgument('bag', default_value='', description='bag to replay into the graph'),
         DeclareLaunchArgument('record', default_value='', description='bag to record the graph into'),
         DeclareLaunchArgument('use_sim_time', default_value='false', description='follow /clock'),

@@ -1,0 +1,59 @@
+"""Every graph YAML the package ships loads, names built executables and existing parameter files,
+and overrides only parameters its nodes declare (rclpy ignores an unknown override silently, so a
+misspelt one would leave the rig on the default without a word)."""
+from __future__ import annotations
+
+import pytest
+import rclpy
+import yaml
+
+from wave_perception.graph_runner import load_graph, package_executable, package_share
+
+SHARE = package_share('wave_perception')
+GRAPHS = sorted((SHARE / 'config').glob('graph*.yaml'))
+
+
+def _node_classes():
+    from horizon_imu.horizon_node import HorizonNode
+    from wave_perception.disparity_node import DisparityNode
+    from wave_perception.tank_nodes import TankMarkersNode, TankSeaStateNode
+    from wave_perception.wave_lines_node import WaveLinesNode
+    from wave_perception.wave_tracker_node import WaveTrackerNode
+
+    return {'disparity': DisparityNode, 'horizon': HorizonNode, 'wave_lines': WaveLinesNode,
+            'wave_tracker': WaveTrackerNode, 'tank_markers': TankMarkersNode, 'tank_sea_state': TankSeaStateNode}
+
+
+@pytest.fixture(scope='module')
+def declared():
+    """executable -> names of the parameters its node declares."""
+    rclpy.init()
+    out = {}
+    try:
+        for exe, cls in _node_classes().items():
+            node = cls()
+            out[exe] = set(node._parameters)
+            node.destroy_node()
+    finally:
+        rclpy.try_shutdown()
+    return out
+
+
+def test_the_default_and_the_wide_rig_graph_are_shipped():
+    assert {'graph.yaml', 'graph_wide_rig.yaml'} <= {g.name for g in GRAPHS}
+
+
+@pytest.mark.parametrize('path', GRAPHS, ids=lambda p: p.name)
+def test_graph_nodes_exist_and_override_declared_parameters(path, declared):
+    specs = load_graph(path)
+    assert specs, f'{path.name}: no nodes'
+    for spec in specs:
+        assert package_executable(spec.package, spec.executable).exists()
+        share = package_share(spec.package)
+        keys = set(spec.parameters)
+        for rel in spec.params_files:
+            assert (share / rel).is_file(), f'{path.name}: {spec.name}: no {rel}'
+            doc = yaml.safe_load((share / rel).read_text()) or {}
+            keys |= set((doc.get(spec.name) or {}).get('ros__parameters', {}))
+        unknown = keys - declared[spec.executable]
+        assert not unknown, f'{path.name}: {spec.name} does not declare {sorted(unknown)}'

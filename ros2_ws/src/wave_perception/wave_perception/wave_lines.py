@@ -269,8 +269,11 @@ class WaveLineParams:
     #   reach it (the unmatched far field). Off by default: on simulated low-angle scenes the
     #   crest shadows near the horizon join that region (precision/recall 0.06/0.02 -> 0.25/0.12,
     #   vertical rig). Without a horizon, regions touching the image top (sky) are always dropped.
-    jump_min_px: float = 0.3  # px, minimum near-to-far disparity step (0 disables jumps)
-    jump_rel: float = 0.1  # step must also exceed this fraction of the near disparity
+    jump_min_px: float = 0.2  # px, minimum near-to-far disparity step (0 disables jumps)
+    jump_rel: float = 0.08  # step must also exceed this fraction of the near disparity
+    #   (with the matcher's sub-pixel equalisation; 30 s scene at 0.5 m: 0.1 gave precision /
+    #   recall 0.92 / 0.77, 0.08 0.89 / 0.81, 0.065 0.83 / 0.84; at 1 m 0.97 / 0.34, 0.90 / 0.47,
+    #   0.78 / 0.52)
     blur_sigma: float = 1.0  # px, Gaussian blur before Canny (confidence / rgb)
     canny_low: float = 40.0  # Canny hysteresis thresholds on 8-bit images
     canny_high: float = 120.0

@@ -164,6 +164,27 @@ def test_real_wave_in_clutter_is_confirmed_alone():
     assert conf[0].bearing == pytest.approx(0.2) and conf[0].closing_speed == pytest.approx(C_PHASE, abs=0.7)
 
 
+def test_lines_beyond_the_rigs_range_precision_are_not_tracked():
+    # a crest closing from 60 m at the phase speed, seen with 20 % range noise until 30 m, then
+    # with 3 %: no track before 30 m (its speed would be noise), one confirmed track after
+    ts, r_true, _, _ = approaching(r0=60.0, t_end=8.0, rel_noise=0.0)
+    rng = np.random.default_rng(5)
+    trk = WaveTracker(SCRIPTED)
+    far_seen = False
+    for t, r in zip(ts, r_true):
+        rel = 0.2 if r > 30.0 else 0.03
+        snap = trk.update(t, [WaveMeasurement(r * (1 + rel * rng.normal()), rel * r, 0.0)])
+        if r > 30.0:
+            far_seen = True
+            assert snap.tracks == []
+    assert far_seen and trk.uncertain_measurements == int((r_true > 30.0).sum())
+    conf = [tr for tr in snap.tracks if tr.confirmed]
+    assert len(conf) == 1 and conf[0].closing_speed == pytest.approx(C_PHASE, abs=1.0)
+    # a line without a range std (NaN: unknown) is kept, with the fraction noise model
+    trk = WaveTracker(TrackerParams())
+    assert len(trk.update(0.0, [WaveMeasurement(40.0, math.nan, 0.0)]).tracks) == 1
+
+
 def two_waves(t):
     return [WaveMeasurement(30.0 - C_PHASE * t, 0.5, 0.1), WaveMeasurement(55.0 - C_PHASE * t, 0.8, -0.2)]
 

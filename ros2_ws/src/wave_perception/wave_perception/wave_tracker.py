@@ -17,6 +17,13 @@ per crest: with 'line' a track followed those fragments (wide rig at 2 m: closin
 the truth, TTI error at 1 s 1.1 s; 'fraction' 0.3 s; 12 cm rig: p90 TTI error at 2 s 7.4 ->
 0.5 s, median unchanged 0.33 s).
 
+Lines whose own range_std is more than ``max_range_rel_std`` (15 %) of their range are not
+tracked: beyond the rig's stereo range (12 cm rig: ~25 m) a line's range jumps by metres from frame
+to frame, and tracks born there stole the crest's lines as it came closer.  Four simulated 0.5 m
+scenes, 102 s: id switches 107 -> 53 (fewer on every scene), median TTI error at 2 s 0.29 -> 0.18 s
+(p90 0.70 -> 1.28 s, 71 -> 72 samples from ~14 waves: the medians are uncertain; 0.12 gave 0.31 s,
+0.2 0.41 s); samples at 3 s 23 -> 8.  The 1.1 m rig's lines stay below 4 % out to 50 m.
+
 Each frame: predict every track to the frame's capture time, gate (Mahalanobis distance of the
 range innovation <= ``gate_sigmas`` and |innovation| <= ``gate_max_m`` and bearing difference
 <= ``bearing_gate_rad``), assign optimally (scipy.optimize.linear_sum_assignment on the negative
@@ -141,6 +148,7 @@ class TrackerParams:
     meas_noise: str = "fraction"  # 'fraction' (range_std_fraction x range) | 'line' (the line's range_std)
     range_std_fraction: float = 0.05  # range std as a fraction of range ('fraction' / fallback)
     min_range_std: float = 0.05  # m, floor of the measurement std
+    max_range_rel_std: float = 0.15  # lines whose own range_std exceeds this fraction of their range are not tracked
     init_speed: float = 0.0  # m/s, closing speed of a new track
     init_speed_std: float = 8.0  # m/s, its 1-sigma (waves + boat rarely close faster)
     max_speed: float = 25.0  # m/s, tracks estimating a larger |closing speed| are deleted
@@ -158,7 +166,7 @@ class TrackerParams:
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad parameter."""
-        for name in ("gate_sigmas", "gate_max_m", "bearing_gate_rad", "accel_psd",
+        for name in ("gate_sigmas", "gate_max_m", "bearing_gate_rad", "accel_psd", "max_range_rel_std",
                      "range_std_fraction", "init_speed_std", "max_speed", "confirm_speed_std",
                      "confirm_speed_rel", "confirm_speed_floor",
                      "bearing_std_rad", "clutter_density", "confirm_llr"):
@@ -241,6 +249,7 @@ class WaveTracker:
         self._snapshot: TrackSnapshot | None = None
         self.dropped_frames = 0
         self.rejected_measurements = 0
+        self.uncertain_measurements = 0  # lines beyond the rig's range precision (max_range_rel_std)
 
     def _r_var(self, m: WaveMeasurement) -> float:
         p = self.params
@@ -273,6 +282,9 @@ class WaveTracker:
                 continue
             if not isinstance(m, WaveMeasurement):
                 m = WaveMeasurement(r, float(m.range_std), b, int(m.size_class), float(m.occlusion_area))
+            if m.range_std > p.max_range_rel_std * r:  # False for NaN (unknown std): kept
+                self.uncertain_measurements += 1
+                continue
             meas.append(m)
         dt = 0.0 if self._last is None else stamp_s - self._last
         self._last = stamp_s

@@ -170,7 +170,10 @@ def test_crest_lines_found_and_clutter_rejected(mode):
 
 def test_without_direction_filter_the_clutter_line_is_reported():
     d, _ = scene()
-    res = WaveLineDetector(WaveLineParams(direction_filter=False)).detect(d, camera=CAM, horizon=HORIZON)
+    # the clutter hole's edge is 2.9 m long on the sea plane: the length filter is off here so
+    # that only the direction filter is under test
+    res = WaveLineDetector(WaveLineParams(direction_filter=False, min_crest_length_m=0.0)).detect(
+        d, camera=CAM, horizon=HORIZON)
     thetas = [ln.theta for ln in res.lines]
     assert any(abs((t - CLUTTER[2] + math.pi / 2) % math.pi - math.pi / 2) < math.radians(5) for t in thetas)
 

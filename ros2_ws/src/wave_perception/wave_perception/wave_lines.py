@@ -49,7 +49,10 @@ Pipeline of :meth:`WaveLineDetector.detect`:
    dropped: near the camera a 30 px fragment is a few cm of water, not a wave's crest (simulated
    default sea, 14 m peak wavelength, 30 s scene: 1.5 m raised precision from 0.72 to 0.88 for 3
    points of recall; with the lower jump and gap settings that win recall back, 2 m instead of
-   1.5 m gave precision 0.87 against 0.84 for 1 point of recall).
+   1.5 m gave precision 0.87 against 0.84 for 1 point of recall; with sub-pixel equalised
+   disparity, three 30 s scenes at 0.5 m, 3 m against 2 m: precision 0.929 against 0.890, recall
+   0.782 against 0.793, the same TTI errors; at 0.2 m 0.71 / 0.78 against 0.60 / 0.79, at 1 m
+   0.91 / 0.46 against 0.90 / 0.47).
 
 Image coordinates: pixels of the rectified left image, origin at the centre of the top-left
 pixel, u right, v down.  Hough convention (OpenCV): the line is u*cos(theta) + v*sin(theta) = rho,
@@ -293,8 +296,8 @@ class WaveLineParams:
     merge_rho_px: float = 4.0  # perpendicular distance of the other segment's endpoints
     merge_gap_px: float = 40.0  # along-line gap between the segments
     max_lines: int = 30
-    min_crest_length_m: float = 2.0  # m, shortest line on the sea plane (px length x range / fx); 0 = off
-    #   (about 1/7 of the dominant wavelength, 14 m at Tp 3 s)
+    min_crest_length_m: float = 3.0  # m, shortest line on the sea plane (px length x range / fx); 0 = off
+    #   (about 1/5 of the dominant wavelength, 14 m at Tp 3 s)
     # --- horizon
     horizon_margin_px: float = 2.0  # lines must lie this far below the horizon
     # --- direction filter

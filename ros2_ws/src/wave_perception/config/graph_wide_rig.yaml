@@ -4,9 +4,11 @@
 #   the 12 cm rig's range);
 # - camera_height 2.0 m;
 # - tracker range_std_fraction 0.04: this rig's lines at 25-35 m come from 15-20 px of disparity
-#   and move less than 5 % of range between frames. On two simulated 30 s scenes (seeds 4 and 6)
-#   0.04 against the default 0.05: median TTI error at 5 s 0.40 s (11 samples) against 0.50 s
-#   (5 samples); at 1 / 2 / 3 s 0.43 / 0.70 / 0.51 s against 0.38 / 0.58 / 0.53 s.
+#   and move less than 5 % of range between frames. Four simulated 60 s scenes (seeds 11-14),
+#   detector and tracker run offline on the graph's disparity: median TTI error at 5 s 0.44 s
+#   (p90 1.53 s, 82 samples) against 0.54 s (80) with the default 0.05; at 1 / 2 / 3 s
+#   0.47 / 0.65 / 0.49 s against 0.40 / 0.50 / 0.44 s. Extrapolating the exact truth range and
+#   speed (constant velocity) misses by 0.40 s at 5 s on the same scenes.
 # ./wave run --bag BAG --graph <share>/config/graph_wide_rig.yaml, or
 # ros2 launch wave_perception wave_graph.launch.py graph:=graph_wide_rig.yaml
 nodes:

@@ -427,6 +427,15 @@ def _fit_segment(pts: np.ndarray, idx: np.ndarray, max_gap: float, min_length: f
     return _Segment(p0, p1, keep, coverage)
 
 
+def _union(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
+    """Sorted union of two index arrays into range(n) (a mask: 10x faster than np.union1d's
+    hashing for the few thousand edge pixels of a frame)."""
+    mask = np.zeros(n, bool)
+    mask[a] = True
+    mask[b] = True
+    return np.flatnonzero(mask)
+
+
 def _inliers(pts: np.ndarray, p0: np.ndarray, p1: np.ndarray, band: float, extend: float):
     """Indices of pts within band px of the line p0-p1 and within its extent (+ extend px).
 
@@ -602,13 +611,27 @@ class WaveLineDetector:
             raw = np.zeros((0, 4)) if raw is None else raw.reshape(-1, 4).astype(np.float64)
             # the longest segments only: a cluttered edge map (grey image) yields hundreds
             raw = raw[np.argsort(-np.hypot(raw[:, 2] - raw[:, 0], raw[:, 3] - raw[:, 1]))][:p.max_hough_lines]
+            band = p.fit_band_px
+            covered: list[tuple[float, float, float, float, float]] = []  # (u0, v0, du, dv, length)
+            dv0 = 0.5 if p.source == "disparity" else 0.0
             for u1, v1, u2, v2 in raw:
-                a, b = np.array([u1, v1 - 0.5 * (p.source == "disparity")], float), \
-                    np.array([u2, v2 - 0.5 * (p.source == "disparity")], float)
-                idx = _inliers(pts, a, b, p.fit_band_px, p.max_gap)
+                v1, v2 = v1 - dv0, v2 - dv0
+                # HoughLinesP reports one crest many times: a segment lying within the fit band
+                # of one already fitted (longest first) adds no edge pixel to it, skip the refit
+                if any(abs((u1 - cu) * -cdv + (v1 - cv) * cdu) <= band
+                       and abs((u2 - cu) * -cdv + (v2 - cv) * cdu) <= band
+                       and -band <= (u1 - cu) * cdu + (v1 - cv) * cdv <= cl + band
+                       and -band <= (u2 - cu) * cdu + (v2 - cv) * cdv <= cl + band
+                       for cu, cv, cdu, cdv, cl in covered):
+                    continue
+                a, b = np.array([u1, v1], float), np.array([u2, v2], float)
+                idx = _inliers(pts, a, b, band, p.max_gap)
                 s = _fit_segment(pts, idx, p.max_gap, p.min_length)
                 if s is not None:
                     segs.append(s)
+                    dd = s.p1 - s.p0
+                    ln = max(float(math.hypot(dd[0], dd[1])), 1e-9)
+                    covered.append((float(s.p0[0]), float(s.p0[1]), float(dd[0]) / ln, float(dd[1]) / ln, ln))
         else:
             raw = cv2.HoughLines(e8, p.rho_res, theta_res, p.votes)
             raw = [] if raw is None else raw.reshape(-1, 2)[:p.max_hough_lines]
@@ -664,8 +687,8 @@ class WaveLineDetector:
                     if not self._mergeable(m, s):
                         continue
                     # gaps up to merge_gap_px are bridged: crests are partly hidden by nearer ones
-                    f = _fit_segment(pts, np.union1d(m.idx, s.idx), max(p.merge_gap_px, p.max_gap),
-                                     p.min_length)
+                    f = _fit_segment(pts, _union(m.idx, s.idx, pts.shape[0]),
+                                     max(p.merge_gap_px, p.max_gap), p.min_length)
                     if f is not None and f.length >= m.length:
                         out[i] = f
                         changed = True

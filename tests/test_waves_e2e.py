@@ -61,3 +61,15 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     tti = {k: v for k, v in m['tti_abs_error_median_s'].items() if v is not None}
     assert tti, 'no confirmed track was associated with a truth wave that arrives'
     assert all(v <= 2.5 for v in tti.values()), m['tti_abs_error_median_s']
+
+
+def test_bench_waves_times_the_sea_bag_frames(tmp_path):
+    # the benchmark's numbers are reported, not asserted; what is checked is that it ran the
+    # detector on the bag's real frames (which hold crests) and wrote its JSON keys
+    report = tmp_path / 'bench.json'
+    result = wave('bench', 'waves', '--frames', '4', '--json', str(report), timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    b = json.loads(report.read_text())
+    assert {'detector_ms', 'tracker_ms', 'synthetic'} <= set(b)
+    assert b['frames'] == 4 and b['lines_per_frame'] >= 1.0
+    assert b['detector_ms'] > 0 and b['synthetic']['detector_ms'] > 0

@@ -4,7 +4,11 @@
   node's memory after a warm-up and at the end, frames dropped per output topic, latency from
   the frame's publication to its /waves/tracks (median, p99);
 * ``sim``: simulator stereo pairs per second at 640x360 (key ``pairs_per_s``);
-* ``waves``: wave-line detector and tracker time per frame at 640x360 (``detector_ms``, ``tracker_ms``);
+* ``waves``: wave-line detector and tracker time per frame at 640x360 (``detector_ms``,
+  ``tracker_ms``) on the frames of ``bags/sea`` (disparity and confidence computed first by the
+  disparity node's matcher with config/disparity.yaml, the bag's truth horizon), and on the
+  synthetic sea plane of ``wave_lines.benchmark`` (``synthetic``: three clean holes, much less work
+  than a rendered sea);
 * ``tank``: marker gauge frames per second at 1920x1080 with nine markers (``fps``);
 * ``stereo``: the disparity node's whole path (Image messages in, DisparityImage and
   confidence messages out, as the node's callbacks run) against the bare OpenCV matcher on
@@ -107,12 +111,78 @@ def bench_stereo(args) -> dict:
     return {'results': results}
 
 
-def bench_waves(args) -> dict:
-    from wave_perception.wave_lines import benchmark
+def _sea_bag_frames(bag: Path, n_frames: int):
+    """(disparity, confidence, horizon or None, wave_lines.CameraModel, stamps s) of up to n_frames
+    pairs of a simulator bag, the disparity as the disparity node computes it."""
+    import math
 
-    out = benchmark(n_frames=args.frames or 30)
-    print(f'wave lines at 640x360: detector {out["detector_ms"]:.2f} ms, tracker {out["tracker_ms"]:.2f} ms '
-          f'per frame (together {out["detector_ms"] + out["tracker_ms"]:.2f} ms)')
+    import yaml
+    from sensor_msgs.msg import CameraInfo, Image
+    from wave_stereo_msgs.msg import HorizonLine
+
+    from wave_perception.graph_runner import package_share
+    from wave_perception.image_msgs import image_to_array
+    from wave_perception.stereo import CameraModel as StereoCamera
+    from wave_perception.stereo import StereoGeometry, StereoMatcher, StereoParams
+    from wave_perception.wave_lines import CameraModel
+    from wave_perception.waves_eval import _read
+
+    data = _read(str(bag), {'/stereo/left/image_raw': Image, '/stereo/right/image_raw': Image,
+                            '/stereo/left/camera_info': CameraInfo, '/stereo/right/camera_info': CameraInfo,
+                            '/truth/horizon': HorizonLine})
+    infos = [next(iter(data[t].values()), None) for t in ('/stereo/left/camera_info', '/stereo/right/camera_info')]
+    if None in infos:
+        raise ValueError(f'{bag}: needs /stereo/left and /stereo/right camera_info')
+    cams = [StereoCamera.from_arrays(i.k, i.d, i.r, i.p, i.width, i.height) for i in infos]
+    share = package_share('wave_perception')
+    disp_cfg = yaml.safe_load((share / 'config' / 'disparity.yaml').read_text())['disparity']['ros__parameters']
+    lines_cfg = yaml.safe_load((share / 'config' / 'wave_lines.yaml').read_text())['wave_lines']['ros__parameters']
+    fields = set(StereoParams.__dataclass_fields__)
+    matcher = StereoMatcher(StereoParams.from_mapping({k: v for k, v in disp_cfg.items() if k in fields}),
+                            cams[0], cams[1])
+    geo = StereoGeometry.from_projections(infos[0].p, infos[1].p)
+    p = infos[0].p
+    camera = CameraModel(p[0], p[5], p[2], p[6], abs(geo.baseline), float(lines_cfg.get('camera_height', 0.5)),
+                         0.0, math.radians(float(lines_cfg.get('nominal_pitch_deg', -8.0))),
+                         'v' if geo.vertical else 'u')
+    stamps = sorted(set(data['/stereo/left/image_raw']) & set(data['/stereo/right/image_raw']))[:n_frames]
+    frames = []
+    for st in stamps:
+        r = matcher.compute(image_to_array(data['/stereo/left/image_raw'][st]),
+                            image_to_array(data['/stereo/right/image_raw'][st]))
+        h = data['/truth/horizon'].get(st)
+        frames.append((r.disparity, r.confidence, (h.slope, h.intercept) if h is not None else None, st * 1e-9))
+    return frames, camera
+
+
+def bench_waves(args) -> dict:
+    import os
+
+    from wave_perception.wave_lines import WaveLineDetector, benchmark
+    from wave_perception.wave_tracker import WaveTracker, measurements_from_lines
+
+    bag = Path(os.environ.get('WAVE_ROOT', '.')) / 'bags' / 'sea'
+    frames, camera = _sea_bag_frames(bag, args.frames or 30)
+    det, trk = WaveLineDetector(), WaveTracker()
+    td, tt, n_lines = [], [], 0
+    for d, c, horizon, stamp in frames:
+        t0 = time.perf_counter()
+        res = det.detect(d, c, camera=camera, horizon=horizon, stamp_s=stamp, disparity=d)
+        t1 = time.perf_counter()
+        trk.update(stamp, measurements_from_lines(res.lines))
+        td.append(t1 - t0)
+        tt.append(time.perf_counter() - t1)
+        n_lines += len(res.lines)
+    synthetic = benchmark(n_frames=args.frames or 30)
+    # medians: the machine is shared, a mean would mostly measure other processes' load spikes
+    out = {'detector_ms': 1e3 * float(np.median(td)), 'tracker_ms': 1e3 * float(np.median(tt)),
+           'detector_ms_p90': 1e3 * float(np.percentile(td, 90)), 'frames': len(frames),
+           'lines_per_frame': n_lines / max(len(frames), 1), 'bag': str(bag), 'synthetic': synthetic}
+    print(f'wave lines on {len(frames)} frames of {bag} (640x360): detector {out["detector_ms"]:.2f} ms '
+          f'(p90 {out["detector_ms_p90"]:.2f}), tracker {out["tracker_ms"]:.2f} ms per frame (together '
+          f'{out["detector_ms"] + out["tracker_ms"]:.2f} ms), {out["lines_per_frame"]:.1f} lines per frame')
+    print(f'synthetic sea plane with three holes: detector {synthetic["detector_ms"]:.2f} ms, '
+          f'tracker {synthetic["tracker_ms"]:.2f} ms')
     return out
 
 

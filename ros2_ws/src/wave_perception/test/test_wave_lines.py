@@ -168,6 +168,18 @@ def test_crest_lines_found_and_clutter_rejected(mode):
     assert abs(res.dominant_theta - math.pi / 2) < math.radians(3)
 
 
+def test_water_beyond_max_range_is_not_searched():
+    d, _ = scene(with_clutter=False)
+    every = WaveLineDetector().detect(d, camera=CAM, horizon=HORIZON).lines
+    ranges = sorted(ln.range for ln in every)
+    assert len(ranges) == len(CRESTS)
+    limit = 0.5 * (ranges[-1] + ranges[-2])  # between the two farthest crests
+    near = WaveLineDetector(WaveLineParams(max_range_m=limit)).detect(d, camera=CAM, horizon=HORIZON).lines
+    assert sorted(ln.range for ln in near) == pytest.approx(ranges[:-1], rel=1e-3)
+    with pytest.raises(ValueError, match="max_range_m"):
+        WaveLineParams(max_range_m=-1.0).validate()
+
+
 def test_without_direction_filter_the_clutter_line_is_reported():
     d, _ = scene()
     # the clutter hole's edge is 2.9 m long on the sea plane: the length filter is off here so

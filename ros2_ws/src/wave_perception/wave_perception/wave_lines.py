@@ -24,7 +24,8 @@ Pipeline of :meth:`WaveLineDetector.detect`:
    * ``rgb``: Canny on the blurred grey image (no sign rule: a crest can be brighter or darker
      than the water behind it); no holes, so no size class.
    With a horizon, only the rows below it are processed (the crop shifts cy; output rows are
-   full-image rows).
+   full-image rows), and with ``max_range_m`` only those below the image of a circle of that
+   radius on the sea.
 2. Hough (``standard``: cv2.HoughLines + extraction of the longest gap-limited run of edge pixels
    along each line; ``probabilistic``: cv2.HoughLinesP, the ``max_hough_lines`` longest), then a
    total-least-squares refit of each segment to the edge pixels within ``fit_band_px`` (sub-pixel
@@ -296,6 +297,10 @@ class WaveLineParams:
     merge_rho_px: float = 4.0  # perpendicular distance of the other segment's endpoints
     merge_gap_px: float = 40.0  # along-line gap between the segments
     max_lines: int = 30
+    max_range_m: float = 0.0  # m, with a horizon: water farther than this on the sea plane is not searched; 0 = all
+    #   (a speed option: 30 m on the bags/sea frames, 27.6 -> 21.2 ms per frame; off by default,
+    #   since on three 30 s scenes the lines were the same but the median TTI error at 2 s moved
+    #   from 0.18 to 0.40 s, within what small changes do to it on 90 s of scenes)
     min_crest_length_m: float = 3.0  # m, shortest line on the sea plane (px length x range / fx); 0 = off
     #   (about 1/5 of the dominant wavelength, 14 m at Tp 3 s)
     # --- horizon
@@ -339,6 +344,8 @@ class WaveLineParams:
         q1, q2 = self.size_quantiles
         if not 0.0 < q1 < q2 < 1.0:
             raise ValueError(f"params: size_quantiles must satisfy 0 < q1 < q2 < 1, got {self.size_quantiles}")
+        if not self.max_range_m >= 0:
+            raise ValueError(f"params: max_range_m must be >= 0 (0 = no limit), got {self.max_range_m}")
         if not self.min_crest_length_m >= 0:
             raise ValueError(f"params: min_crest_length_m must be >= 0, got {self.min_crest_length_m}")
         b0, b1 = self.disparity_band_px
@@ -611,27 +618,13 @@ class WaveLineDetector:
             raw = np.zeros((0, 4)) if raw is None else raw.reshape(-1, 4).astype(np.float64)
             # the longest segments only: a cluttered edge map (grey image) yields hundreds
             raw = raw[np.argsort(-np.hypot(raw[:, 2] - raw[:, 0], raw[:, 3] - raw[:, 1]))][:p.max_hough_lines]
-            band = p.fit_band_px
-            covered: list[tuple[float, float, float, float, float]] = []  # (u0, v0, du, dv, length)
-            dv0 = 0.5 if p.source == "disparity" else 0.0
             for u1, v1, u2, v2 in raw:
-                v1, v2 = v1 - dv0, v2 - dv0
-                # HoughLinesP reports one crest many times: a segment lying within the fit band
-                # of one already fitted (longest first) adds no edge pixel to it, skip the refit
-                if any(abs((u1 - cu) * -cdv + (v1 - cv) * cdu) <= band
-                       and abs((u2 - cu) * -cdv + (v2 - cv) * cdu) <= band
-                       and -band <= (u1 - cu) * cdu + (v1 - cv) * cdv <= cl + band
-                       and -band <= (u2 - cu) * cdu + (v2 - cv) * cdv <= cl + band
-                       for cu, cv, cdu, cdv, cl in covered):
-                    continue
-                a, b = np.array([u1, v1], float), np.array([u2, v2], float)
-                idx = _inliers(pts, a, b, band, p.max_gap)
+                a, b = np.array([u1, v1 - 0.5 * (p.source == "disparity")], float), \
+                    np.array([u2, v2 - 0.5 * (p.source == "disparity")], float)
+                idx = _inliers(pts, a, b, p.fit_band_px, p.max_gap)
                 s = _fit_segment(pts, idx, p.max_gap, p.min_length)
                 if s is not None:
                     segs.append(s)
-                    dd = s.p1 - s.p0
-                    ln = max(float(math.hypot(dd[0], dd[1])), 1e-9)
-                    covered.append((float(s.p0[0]), float(s.p0[1]), float(dd[0]) / ln, float(dd[1]) / ln, ln))
         else:
             raw = cv2.HoughLines(e8, p.rho_res, theta_res, p.votes)
             raw = [] if raw is None else raw.reshape(-1, 2)[:p.max_hough_lines]
@@ -732,6 +725,16 @@ class WaveLineDetector:
             # the crop shifts v, so the camera's cy and the horizon's intercept shift with it
             w_full = image.shape[1]
             v_top = min(intercept, slope * (w_full - 1) + intercept) + p.horizon_margin_px
+            if p.max_range_m > 0:
+                # the water beyond max_range_m lies above the image of a circle of that radius on
+                # the sea: start at its highest point inside the image
+                fov = math.atan2(max(camera.cx, w_full - camera.cx), camera.fx) * 1.2
+                b = np.linspace(-fov, fov, 33)
+                uc, vc = project_sea_point(p.max_range_m * np.cos(b), p.max_range_m * np.sin(b), camera,
+                                           roll, pitch, heave)
+                inside = np.isfinite(vc) & (uc >= 0) & (uc <= w_full - 1)
+                if inside.any():
+                    v_top = max(v_top, float(vc[inside].min()))
             r0 = int(min(max(math.floor(v_top), 0), max(image.shape[0] - 2, 0)))
             if r0 > 0:
                 image = image[r0:]

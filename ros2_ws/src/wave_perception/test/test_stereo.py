@@ -116,6 +116,39 @@ def test_sea_plane_accuracy_and_confidence(scene, lr_check):
     assert auc(1.0 - r.confidence[vm], (err > 1.0)[vm]) >= 0.85
 
 
+def test_subpixel_equalisation_removes_pixel_locking(scene):
+    left, right, truth, occ, flat = scene
+    vis = eval_mask() & ~occ & ~flat
+    locked = horizontal_matcher(subpixel_equalize=False).compute(left, right)
+    fixed = horizontal_matcher().compute(left, right)
+    ok = vis & locked.valid & fixed.valid & (np.abs(locked.disparity - truth) < 1.0)
+
+    def near_integer(d):  # share of fractional parts within 1/8 px of a whole pixel
+        f = d[ok] % 1.0
+        return float(((f < 0.125) | (f > 0.875)).mean())
+
+    # SGBM pulls the slanted plane's fractions to whole pixels (measured: truth 0.31, SGBM 0.47,
+    # equalised 0.27), and the equalised disparity is closer to the truth (MAE 0.111 -> 0.059 px)
+    assert near_integer(locked.disparity) > near_integer(truth) + 0.1
+    assert near_integer(fixed.disparity) < near_integer(truth) + 0.05
+    mae = lambda r: float(np.abs(r.disparity - truth)[ok].mean())  # noqa: E731
+    assert mae(fixed) < 0.7 * mae(locked)
+    # validity and confidence are untouched; the integer parts too (a move of under 1/2 px)
+    assert np.array_equal(fixed.valid, locked.valid) and np.array_equal(fixed.confidence, locked.confidence)
+    assert np.nanmax(np.abs(fixed.disparity - locked.disparity)) < 0.5
+
+
+def test_subpixel_equalisation_leaves_a_fronto_parallel_plane_alone():
+    # one disparity everywhere: its fractions are not uniform, so nothing may be moved
+    tex = texture(H, W + 80, 7)
+    left = np.clip(np.rint(tex[:, 20:20 + W]), 0, 255).astype(np.uint8)
+    right = np.clip(np.rint(tex[:, 20 + 12:20 + 12 + W]), 0, 255).astype(np.uint8)
+    a = horizontal_matcher(subpixel_equalize=False).compute(left, right)
+    b = horizontal_matcher().compute(left, right)
+    np.testing.assert_array_equal(a.disparity, b.disparity)
+    assert np.nanmedian(b.disparity[eval_mask()]) == pytest.approx(12.0, abs=0.1)
+
+
 @pytest.mark.parametrize("lr_check", ["order", "warp", "flipped"])
 def test_occlusion_found_without_matcher_checks(scene, lr_check):
     """BM with its own LR / uniqueness / texture / speckle checks off publishes a disparity

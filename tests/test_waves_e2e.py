@@ -37,8 +37,9 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     assert m['n_truth_crests'] >= 4 * m['n_frames']  # scored crest pieces within 20 m: 6.8 per frame
 
     # lines (truth: visible crest pieces, prominence >= 0.1 m, >= 15 px, within 20 m): measured
-    # precision 0.886-0.887, recall 0.778, median range error 0.116 (2 runs); the offline
-    # disparity detector reproduces the graph's lines
+    # precision 0.961, recall 0.774, median range error 0.098 (sub-pixel equalised disparity,
+    # 3 m shortest crest; before them 0.886, 0.778, 0.116); the offline disparity detector
+    # reproduces the graph's lines
     assert m['precision'] >= 0.75
     assert m['recall'] >= 0.65
     assert m['range_rel_error_median'] <= 0.15
@@ -46,7 +47,7 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     assert abs(by['disparity']['precision'] - m['precision']) <= 0.1
     assert abs(by['disparity']['recall'] - m['recall']) <= 0.1
     # the seed's claim on this bag: disparity lines are more precise than grey-image lines
-    # (measured 0.89 vs 0.20)
+    # (measured 0.96 vs 0.26)
     assert by['rgb'] is not None and by['disparity']['precision'] > by['rgb']['precision']
 
     # tracks: confirmed tracks exist and those on truth waves approach, at the truth's range
@@ -54,10 +55,10 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     assert tr['n_confirmed_tracks'] >= 2  # measured 5
     assert tr['n_associated_samples'] >= 5  # measured 13-16
     assert tr['closing_speed_positive_fraction'] >= 0.8  # measured 1.0
-    assert tr['track_range_abs_error_median_m'] <= 1.5  # m, measured 0.65-0.66
+    assert tr['track_range_abs_error_median_m'] <= 1.5  # m, measured 0.65-0.70
     # TTI against the simulator's arrival times. On this 3 s bag every track is young (a track
-    # confirms once its speed std is <= 1.25 m/s, after about 1 s): measured medians 0.66-1.31 s at
-    # 2 s and 1.57 s at 3 s; the 12-30 s scenes of the issue notes measure 0.2 s at 2 s.
+    # confirms once its speed std is <= 1.25 m/s, after about 1 s): measured medians 0.35-1.31 s at
+    # 2 s and 1.57 s at 3 s; the 30 s scenes of the issue notes measure 0.1-0.4 s at 2 s.
     tti = {k: v for k, v in m['tti_abs_error_median_s'].items() if v is not None}
     assert tti, 'no confirmed track was associated with a truth wave that arrives'
     assert all(v <= 2.5 for v in tti.values()), m['tti_abs_error_median_s']

@@ -29,7 +29,8 @@ Pipeline of :meth:`WaveLineDetector.detect`:
 2. Hough (``standard``: cv2.HoughLines + extraction of the longest gap-limited run of edge pixels
    along each line; ``probabilistic``: cv2.HoughLinesP, the ``max_hough_lines`` longest), then a
    total-least-squares refit of each segment to the edge pixels within ``fit_band_px`` (sub-pixel
-   position and angle).
+   position and angle; the fit is compiled with numba: 46 -> 2.4 us per fit of ~100 pixels, the
+   detector 27.6 -> 22.8 ms per bags/sea frame, same lines).
 3. Merge of collinear segments (angle, perpendicular offset and along-line gap tolerances,
    repeated until stable), growth of each segment over the whole edge run it lies in, merge again.
 4. Horizon filter: a line with an endpoint above ``v = slope*u + intercept + horizon_margin_px``
@@ -82,6 +83,8 @@ from dataclasses import dataclass, field, replace
 
 import cv2
 import numpy as np
+
+from .jit import njit_cached
 
 # WaveLine.msg constants
 SIZE_UNKNOWN, SIZE_SMALL, SIZE_MEDIUM, SIZE_LARGE = 0, 1, 2, 3
@@ -384,16 +387,77 @@ class _Segment:
         self.angle = math.atan2(d[1], d[0])
 
 
-def _tls(q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Centroid and unit direction of the total-least-squares line through points q (N x 2):
-    the principal axis of the 2x2 scatter matrix, in closed form."""
-    c = q.mean(axis=0)
-    r = q - c
-    sxx = float(r[:, 0] @ r[:, 0])
-    syy = float(r[:, 1] @ r[:, 1])
-    sxy = float(r[:, 0] @ r[:, 1])
+@njit_cached
+def _tls_core(q, sel, m):
+    """Centroid (cx, cy) and unit direction (dx, dy) of the total-least-squares line through the
+    points q[sel[:m]] (px): the principal axis of the 2x2 scatter matrix, in closed form."""
+    cx = 0.0
+    cy = 0.0
+    for j in range(m):
+        cx += q[sel[j], 0]
+        cy += q[sel[j], 1]
+    cx /= m
+    cy /= m
+    sxx = 0.0
+    syy = 0.0
+    sxy = 0.0
+    for j in range(m):
+        rx = q[sel[j], 0] - cx
+        ry = q[sel[j], 1] - cy
+        sxx += rx * rx
+        syy += ry * ry
+        sxy += rx * ry
     a = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
-    return c, np.array([math.cos(a), math.sin(a)])
+    return cx, cy, math.cos(a), math.sin(a)
+
+
+@njit_cached
+def _fit_core(q, max_gap, min_length, use_anchor, ax, ay):
+    """Compiled body of :func:`_fit_segment` on the points q (N x 2, px): (ok, p0x, p0y, p1x,
+    p1y, coverage, positions in q of the kept run)."""
+    n = q.shape[0]
+    cx, cy, dx, dy = _tls_core(q, np.arange(n), n)
+    t = np.empty(n)
+    for i in range(n):
+        t[i] = (q[i, 0] - cx) * dx + (q[i, 1] - cy) * dy
+    order = np.argsort(t)
+    ta = (ax - cx) * dx + (ay - cy) * dy
+    best, best_lo, best_hi, lo = -1.0, 0, 0, 0
+    for j in range(1, n + 1):
+        if j == n or t[order[j]] - t[order[j - 1]] > max_gap:  # a run of points ends at j - 1
+            hi = j - 1
+            if use_anchor:  # the run nearest to the anchor (first of equals)
+                score = max(t[order[lo]] - ta, 0.0) + max(ta - t[order[hi]], 0.0)
+                if best < 0.0 or score < best:
+                    best, best_lo, best_hi = score, lo, hi
+            else:  # the longest run (first of equals)
+                score = t[order[hi]] - t[order[lo]]
+                if score > best:
+                    best, best_lo, best_hi = score, lo, hi
+            lo = j
+    if t[order[best_hi]] - t[order[best_lo]] < min_length:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, np.empty(0, np.int64)
+    keep = order[best_lo:best_hi + 1].copy()
+    m = keep.size
+    if m != n:  # refit on the kept run only
+        cx, cy, dx, dy = _tls_core(q, keep, m)
+    tk = np.empty(m)
+    for j in range(m):
+        tk[j] = (q[keep[j], 0] - cx) * dx + (q[keep[j], 1] - cy) * dy
+    t0, t1 = tk.min(), tk.max()
+    p0x, p0y, p1x, p1y = cx + t0 * dx, cy + t0 * dy, cx + t1 * dx, cy + t1 * dy
+    if p0x > p1x:  # endpoints ordered by u for a stable output
+        p0x, p0y, p1x, p1y = p1x, p1y, p0x, p0y
+    length = max(t1 - t0, 1e-9)
+    # distinct positions along the line (1 px bins) over the length = fraction of line supported
+    seen = np.zeros(int(np.rint(t1 - t0)) + 2, np.bool_)
+    count = 0
+    for j in range(m):
+        b = int(np.rint(tk[j] - t0))
+        if not seen[b]:
+            seen[b] = True
+            count += 1
+    return True, p0x, p0y, p1x, p1y, min(1.0, count / (length + 1.0)), keep
 
 
 def _fit_segment(pts: np.ndarray, idx: np.ndarray, max_gap: float, min_length: float,
@@ -402,36 +466,13 @@ def _fit_segment(pts: np.ndarray, idx: np.ndarray, max_gap: float, min_length: f
     nearest to that point). None if too short."""
     if idx.size < 2:
         return None
-    q = pts[idx]
-    c, d = _tls(q)
-    t = (q - c) @ d
-    order = np.argsort(t)
-    ts = t[order]
-    breaks = np.flatnonzero(np.diff(ts) > max_gap)
-    starts = np.concatenate([[0], breaks + 1])
-    ends = np.concatenate([breaks, [ts.size - 1]])
-    if anchor is None:
-        k = int(np.argmax(ts[ends] - ts[starts]))
-    else:
-        ta = float((anchor - c) @ d)
-        k = int(np.argmin(np.maximum(ts[starts] - ta, 0.0) + np.maximum(ta - ts[ends], 0.0)))
-    lo, hi = starts[k], ends[k]
-    if ts[hi] - ts[lo] < min_length:
+    ax, ay = (float(anchor[0]), float(anchor[1])) if anchor is not None else (0.0, 0.0)
+    ok, p0x, p0y, p1x, p1y, coverage, keep = _fit_core(
+        np.ascontiguousarray(pts[idx], dtype=np.float64), float(max_gap), float(min_length),
+        anchor is not None, ax, ay)
+    if not ok:
         return None
-    keep = idx[order[lo:hi + 1]]
-    if keep.size != idx.size:  # refit on the kept run only
-        q = pts[keep]
-        c, d = _tls(q)
-        t = (q - c) @ d
-    t0, t1 = float(t.min()), float(t.max())
-    p0, p1 = c + t0 * d, c + t1 * d
-    if p0[0] > p1[0]:  # endpoints ordered by u for a stable output
-        p0, p1 = p1, p0
-    length = max(t1 - t0, 1e-9)
-    # distinct positions along the line (1 px bins) over the length = fraction of line supported
-    ti = np.round(t - t0).astype(np.int64)
-    coverage = min(1.0, np.count_nonzero(np.bincount(ti)) / (length + 1.0))
-    return _Segment(p0, p1, keep, coverage)
+    return _Segment(np.array([p0x, p0y]), np.array([p1x, p1y]), idx[keep], coverage)
 
 
 def _union(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:

@@ -22,13 +22,10 @@ from llvmlite import ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
+from ..jit import njit_cached
 
-def _jit(fn):
-    """njit with an on-disk cache; without a writable cache location, compile in memory."""
-    try:
-        return nb.njit(cache=True, nogil=True, error_model="numpy")(fn)
-    except RuntimeError:      # numba found no writable cache directory (read-only install, no $HOME)
-        return nb.njit(cache=False, nogil=True, error_model="numpy")(fn)
+
+_jit = njit_cached
 
 
 F32 = np.float32

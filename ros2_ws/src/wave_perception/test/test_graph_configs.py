@@ -32,7 +32,7 @@ def declared():
     try:
         for exe, cls in _node_classes().items():
             node = cls()
-            out[exe] = set(node._parameters)
+            out[exe] = set(node.get_parameters_by_prefix(''))
             node.destroy_node()
     finally:
         rclpy.try_shutdown()

@@ -112,8 +112,10 @@ def bench_stereo(args) -> dict:
 
 
 def _sea_bag_frames(bag: Path, n_frames: int):
-    """(disparity, confidence, horizon or None, wave_lines.CameraModel, stamps s) of up to n_frames
-    pairs of a simulator bag, the disparity as the disparity node computes it."""
+    """Up to n_frames pairs of a simulator bag as ([(disparity, confidence, horizon (slope,
+    intercept) or None, stamp s), ...], wave_lines.CameraModel, WaveLineParams): the disparity as
+    the disparity node computes it with config/disparity.yaml, the detector as config/wave_lines.yaml
+    sets it up."""
     import math
 
     import yaml
@@ -125,7 +127,7 @@ def _sea_bag_frames(bag: Path, n_frames: int):
     from wave_perception.stereo import CameraModel as StereoCamera
     from wave_perception.stereo import StereoGeometry, StereoMatcher, StereoParams
     from wave_perception.wave_lines import CameraModel
-    from wave_perception.waves_eval import _read
+    from wave_perception.waves_eval import _detector_params, _read
 
     data = _read(str(bag), {'/stereo/left/image_raw': Image, '/stereo/right/image_raw': Image,
                             '/stereo/left/camera_info': CameraInfo, '/stereo/right/camera_info': CameraInfo,
@@ -134,16 +136,15 @@ def _sea_bag_frames(bag: Path, n_frames: int):
     if None in infos:
         raise ValueError(f'{bag}: needs /stereo/left and /stereo/right camera_info')
     cams = [StereoCamera.from_arrays(i.k, i.d, i.r, i.p, i.width, i.height) for i in infos]
-    share = package_share('wave_perception')
-    disp_cfg = yaml.safe_load((share / 'config' / 'disparity.yaml').read_text())['disparity']['ros__parameters']
-    lines_cfg = yaml.safe_load((share / 'config' / 'wave_lines.yaml').read_text())['wave_lines']['ros__parameters']
-    fields = set(StereoParams.__dataclass_fields__)
-    matcher = StereoMatcher(StereoParams.from_mapping({k: v for k, v in disp_cfg.items() if k in fields}),
-                            cams[0], cams[1])
+    disp_cfg = yaml.safe_load((package_share('wave_perception') / 'config' / 'disparity.yaml').read_text())
+    disp_values = disp_cfg['disparity']['ros__parameters']
+    matcher = StereoMatcher(StereoParams(**{k: v for k, v in disp_values.items()
+                                            if k in StereoParams.__dataclass_fields__}), cams[0], cams[1])
+    params, lines_values = _detector_params('disparity')
     geo = StereoGeometry.from_projections(infos[0].p, infos[1].p)
     p = infos[0].p
-    camera = CameraModel(p[0], p[5], p[2], p[6], abs(geo.baseline), float(lines_cfg.get('camera_height', 0.5)),
-                         0.0, math.radians(float(lines_cfg.get('nominal_pitch_deg', -8.0))),
+    camera = CameraModel(p[0], p[5], p[2], p[6], abs(geo.baseline), float(lines_values.get('camera_height', 0.5)),
+                         0.0, math.radians(float(lines_values.get('nominal_pitch_deg', -8.0))),
                          'v' if geo.vertical else 'u')
     stamps = sorted(set(data['/stereo/left/image_raw']) & set(data['/stereo/right/image_raw']))[:n_frames]
     frames = []
@@ -152,7 +153,7 @@ def _sea_bag_frames(bag: Path, n_frames: int):
                             image_to_array(data['/stereo/right/image_raw'][st]))
         h = data['/truth/horizon'].get(st)
         frames.append((r.disparity, r.confidence, (h.slope, h.intercept) if h is not None else None, st * 1e-9))
-    return frames, camera
+    return frames, camera, params
 
 
 def bench_waves(args) -> dict:
@@ -162,8 +163,8 @@ def bench_waves(args) -> dict:
     from wave_perception.wave_tracker import WaveTracker, measurements_from_lines
 
     bag = Path(os.environ.get('WAVE_ROOT', '.')) / 'bags' / 'sea'
-    frames, camera = _sea_bag_frames(bag, args.frames or 30)
-    det, trk = WaveLineDetector(), WaveTracker()
+    frames, camera, params = _sea_bag_frames(bag, args.frames or 30)
+    det, trk = WaveLineDetector(params), WaveTracker()
     td, tt, n_lines = [], [], 0
     for d, c, horizon, stamp in frames:
         t0 = time.perf_counter()

@@ -301,7 +301,8 @@ class WaveLineParams:
     merge_gap_px: float = 40.0  # along-line gap between the segments
     max_lines: int = 30
     max_range_m: float = 0.0  # m, with a horizon: water farther than this on the sea plane is not searched; 0 = all
-    #   (a speed option: 30 m on the bags/sea frames, 27.6 -> 21.2 ms per frame; off by default,
+    #   (a speed option: 30 m on the bags/sea frames, 27.6 -> 21.2 ms per frame before the fit was
+    #   compiled; off by default,
     #   since on three 30 s scenes the lines were the same but the median TTI error at 2 s moved
     #   from 0.18 to 0.40 s, within what small changes do to it on 90 s of scenes)
     min_crest_length_m: float = 3.0  # m, shortest line on the sea plane (px length x range / fx); 0 = off
@@ -863,7 +864,6 @@ class WaveLineDetector:
                    for g, a, d in zip(geo, acc, dev) if a]
 
         lines: list[DetectedLine] = []
-        n_short = 0
         for s, rho, theta, rel, score in geo:
             ln = DetectedLine(u1=float(s.p0[0]), v1=float(s.p0[1]), u2=float(s.p1[0]), v2=float(s.p1[1]),
                               rho=float(rho), theta=float(theta), score=float(np.clip(score, 0.0, 1.0)))
@@ -872,7 +872,6 @@ class WaveLineDetector:
                 # the line's length on the sea plane at its own range: a few px near the camera
                 # are a few cm of water, not a crest
                 if s.length * ln.range / camera.fx < p.min_crest_length_m:
-                    n_short += 1
                     continue
             if labels is not None:
                 ln.occlusion_area = self._hole_area(s, labels, areas, ok)

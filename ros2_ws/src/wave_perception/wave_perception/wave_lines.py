@@ -29,8 +29,7 @@ Pipeline of :meth:`WaveLineDetector.detect`:
 2. Hough (``standard``: cv2.HoughLines + extraction of the longest gap-limited run of edge pixels
    along each line; ``probabilistic``: cv2.HoughLinesP, the ``max_hough_lines`` longest), then a
    total-least-squares refit of each segment to the edge pixels within ``fit_band_px`` (sub-pixel
-   position and angle; the fit is compiled with numba: 46 -> 2.4 us per fit of ~100 pixels, the
-   detector 27.6 -> 22.8 ms per bags/sea frame, same lines).
+   position and angle).  Steps 2 (after the Hough) and 3 are compiled (:mod:`line_segments`).
 3. Merge of collinear segments (angle, perpendicular offset and along-line gap tolerances,
    repeated until stable), growth of each segment over the whole edge run it lies in, merge again.
 4. Horizon filter: a line with an endpoint above ``v = slope*u + intercept + horizon_margin_px``
@@ -84,7 +83,7 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from .jit import njit_cached
+from . import line_segments
 
 # WaveLine.msg constants
 SIZE_UNKNOWN, SIZE_SMALL, SIZE_MEDIUM, SIZE_LARGE = 0, 1, 2, 3
@@ -376,131 +375,15 @@ def _hough_from_points(u1: float, v1: float, u2: float, v2: float) -> tuple[floa
 
 
 class _Segment:
-    """Working segment: TLS line through inlier edge pixels (indices into the edge list)."""
+    """A crest segment (px, crop coordinates): endpoints ordered by u, length, edge coverage."""
 
-    __slots__ = ("p0", "p1", "idx", "coverage", "length", "direction", "angle")
+    __slots__ = ("p0", "p1", "length", "coverage")
 
-    def __init__(self, p0, p1, idx, coverage):
-        self.p0, self.p1, self.idx, self.coverage = p0, p1, idx, coverage
-        d = p1 - p0
-        self.length = float(math.hypot(d[0], d[1]))
-        self.direction = d / max(self.length, 1e-12)
-        self.angle = math.atan2(d[1], d[0])
-
-
-@njit_cached
-def _tls_core(q, sel, m):
-    """Centroid (cx, cy) and unit direction (dx, dy) of the total-least-squares line through the
-    points q[sel[:m]] (px): the principal axis of the 2x2 scatter matrix, in closed form."""
-    cx = 0.0
-    cy = 0.0
-    for j in range(m):
-        cx += q[sel[j], 0]
-        cy += q[sel[j], 1]
-    cx /= m
-    cy /= m
-    sxx = 0.0
-    syy = 0.0
-    sxy = 0.0
-    for j in range(m):
-        rx = q[sel[j], 0] - cx
-        ry = q[sel[j], 1] - cy
-        sxx += rx * rx
-        syy += ry * ry
-        sxy += rx * ry
-    a = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
-    return cx, cy, math.cos(a), math.sin(a)
-
-
-@njit_cached
-def _fit_core(q, max_gap, min_length, use_anchor, ax, ay):
-    """Compiled body of :func:`_fit_segment` on the points q (N x 2, px): (ok, p0x, p0y, p1x,
-    p1y, coverage, positions in q of the kept run)."""
-    n = q.shape[0]
-    cx, cy, dx, dy = _tls_core(q, np.arange(n), n)
-    t = np.empty(n)
-    for i in range(n):
-        t[i] = (q[i, 0] - cx) * dx + (q[i, 1] - cy) * dy
-    order = np.argsort(t)
-    ta = (ax - cx) * dx + (ay - cy) * dy
-    best, best_lo, best_hi, lo = -1.0, 0, 0, 0
-    for j in range(1, n + 1):
-        if j == n or t[order[j]] - t[order[j - 1]] > max_gap:  # a run of points ends at j - 1
-            hi = j - 1
-            if use_anchor:  # the run nearest to the anchor (first of equals)
-                score = max(t[order[lo]] - ta, 0.0) + max(ta - t[order[hi]], 0.0)
-                if best < 0.0 or score < best:
-                    best, best_lo, best_hi = score, lo, hi
-            else:  # the longest run (first of equals)
-                score = t[order[hi]] - t[order[lo]]
-                if score > best:
-                    best, best_lo, best_hi = score, lo, hi
-            lo = j
-    if t[order[best_hi]] - t[order[best_lo]] < min_length:
-        return False, 0.0, 0.0, 0.0, 0.0, 0.0, np.empty(0, np.int64)
-    keep = order[best_lo:best_hi + 1].copy()
-    m = keep.size
-    if m != n:  # refit on the kept run only
-        cx, cy, dx, dy = _tls_core(q, keep, m)
-    tk = np.empty(m)
-    for j in range(m):
-        tk[j] = (q[keep[j], 0] - cx) * dx + (q[keep[j], 1] - cy) * dy
-    t0, t1 = tk.min(), tk.max()
-    p0x, p0y, p1x, p1y = cx + t0 * dx, cy + t0 * dy, cx + t1 * dx, cy + t1 * dy
-    if p0x > p1x:  # endpoints ordered by u for a stable output
-        p0x, p0y, p1x, p1y = p1x, p1y, p0x, p0y
-    length = max(t1 - t0, 1e-9)
-    # distinct positions along the line (1 px bins) over the length = fraction of line supported
-    seen = np.zeros(int(np.rint(t1 - t0)) + 2, np.bool_)
-    count = 0
-    for j in range(m):
-        b = int(np.rint(tk[j] - t0))
-        if not seen[b]:
-            seen[b] = True
-            count += 1
-    return True, p0x, p0y, p1x, p1y, min(1.0, count / (length + 1.0)), keep
-
-
-def _fit_segment(pts: np.ndarray, idx: np.ndarray, max_gap: float, min_length: float,
-                 anchor: np.ndarray | None = None):
-    """TLS line through pts[idx]; keeps the longest gap-limited run (or, with anchor, the run
-    nearest to that point). None if too short."""
-    if idx.size < 2:
-        return None
-    ax, ay = (float(anchor[0]), float(anchor[1])) if anchor is not None else (0.0, 0.0)
-    ok, p0x, p0y, p1x, p1y, coverage, keep = _fit_core(
-        np.ascontiguousarray(pts[idx], dtype=np.float64), float(max_gap), float(min_length),
-        anchor is not None, ax, ay)
-    if not ok:
-        return None
-    return _Segment(np.array([p0x, p0y]), np.array([p1x, p1y]), idx[keep], coverage)
-
-
-def _union(a: np.ndarray, b: np.ndarray, n: int) -> np.ndarray:
-    """Sorted union of two index arrays into range(n) (a mask: 10x faster than np.union1d's
-    hashing for the few thousand edge pixels of a frame)."""
-    mask = np.zeros(n, bool)
-    mask[a] = True
-    mask[b] = True
-    return np.flatnonzero(mask)
-
-
-def _inliers(pts: np.ndarray, p0: np.ndarray, p1: np.ndarray, band: float, extend: float):
-    """Indices of pts within band px of the line p0-p1 and within its extent (+ extend px).
-
-    pts must be sorted by v (as np.nonzero returns them): only the rows the segment can reach
-    are examined, which keeps dense edge maps (grey images) cheap.
-    """
-    d = p1 - p0
-    L = max(float(np.hypot(*d)), 1e-9)
-    d = d / L
-    reach = band + extend
-    lo = np.searchsorted(pts[:, 1], min(p0[1], p1[1]) - reach, side="left")
-    hi = np.searchsorted(pts[:, 1], max(p0[1], p1[1]) + reach, side="right")
-    rel = pts[lo:hi] - p0
-    t = rel @ d
-    n = rel[:, 0] * -d[1] + rel[:, 1] * d[0]
-    return lo + np.flatnonzero((np.abs(n) <= band) & (t >= -extend) & (t <= L + extend))
+    def __init__(self, row: np.ndarray):
+        self.p0 = np.array([row[line_segments.P0U], row[line_segments.P0V]])
+        self.p1 = np.array([row[line_segments.P1U], row[line_segments.P1V]])
+        self.length = float(row[line_segments.LENGTH])
+        self.coverage = float(row[line_segments.COVERAGE])
 
 
 # --------------------------------------------------------------------------- detector
@@ -643,95 +526,34 @@ class WaveLineDetector:
         return edges, None, None, None, None, None
 
     # ------------------------------------------------------------------ lines
-    def _segments(self, edges: np.ndarray) -> tuple[list[_Segment], np.ndarray]:
+    def _segments(self, edges: np.ndarray) -> list[_Segment]:
+        """Hough segments refitted to the edge pixels, merged, grown and merged again."""
         p = self.params
         vs, us = np.nonzero(edges)
+        if vs.size < 2:
+            return []
         pts = np.stack([us, vs], 1).astype(np.float64)
-        if p.source in ("disparity",):
-            pts[:, 1] -= 0.5  # the crest boundary lies between the hole row and the valid row
-        segs: list[_Segment] = []
-        if pts.shape[0] < 2:
-            return segs, pts
+        # disparity: the crest boundary lies between the hole row and the valid row
+        v_shift = 0.5 if p.source == "disparity" else 0.0
+        pts[:, 1] -= v_shift
         e8 = edges.view(np.uint8)
         theta_res = math.radians(p.theta_res_deg)
+        merge = (p.fit_band_px, p.max_gap, p.min_length, math.radians(p.merge_theta_deg),
+                 p.merge_rho_px, p.merge_gap_px)
         if p.hough_mode == "probabilistic":
             raw = cv2.HoughLinesP(e8, p.rho_res, theta_res, p.votes, minLineLength=p.min_length,
                                   maxLineGap=p.max_gap)
             raw = np.zeros((0, 4)) if raw is None else raw.reshape(-1, 4).astype(np.float64)
             # the longest segments only: a cluttered edge map (grey image) yields hundreds
             raw = raw[np.argsort(-np.hypot(raw[:, 2] - raw[:, 0], raw[:, 3] - raw[:, 1]))][:p.max_hough_lines]
-            for u1, v1, u2, v2 in raw:
-                a, b = np.array([u1, v1 - 0.5 * (p.source == "disparity")], float), \
-                    np.array([u2, v2 - 0.5 * (p.source == "disparity")], float)
-                idx = _inliers(pts, a, b, p.fit_band_px, p.max_gap)
-                s = _fit_segment(pts, idx, p.max_gap, p.min_length)
-                if s is not None:
-                    segs.append(s)
+            raw[:, [1, 3]] -= v_shift
+            rows = line_segments.segments_from_probabilistic(pts, np.ascontiguousarray(raw), *merge)
         else:
             raw = cv2.HoughLines(e8, p.rho_res, theta_res, p.votes)
-            raw = [] if raw is None else raw.reshape(-1, 2)[:p.max_hough_lines]
-            used = np.zeros(pts.shape[0], bool)
-            for rho, th in raw:
-                c, s_ = math.cos(th), math.sin(th)
-                dist = pts[:, 0] * c + pts[:, 1] * s_ - rho
-                if p.source == "disparity":
-                    dist = dist + 0.5 * s_  # Hough ran on integer rows
-                idx = np.flatnonzero((np.abs(dist) <= p.fit_band_px) & ~used)
-                s = _fit_segment(pts, idx, p.max_gap, p.min_length)
-                if s is not None:
-                    used[s.idx] = True
-                    segs.append(s)
-        return segs, pts
-
-    def _grow(self, sg: _Segment, pts: np.ndarray, n_iter: int = 1) -> _Segment:
-        """Extend a segment along its line over the run of edge pixels it lies in (the
-        probabilistic Hough leaves the ends of long lines to votes it no longer has)."""
-        p = self.params
-        reach = float(np.ptp(pts[:, 0]) + np.ptp(pts[:, 1])) if pts.shape[0] else 0.0
-        for _ in range(n_iter):
-            idx = _inliers(pts, sg.p0, sg.p1, p.fit_band_px, reach)
-            f = _fit_segment(pts, idx, p.max_gap, p.min_length, anchor=0.5 * (sg.p0 + sg.p1))
-            if f is None or f.length <= sg.length + 0.5:
-                break
-            sg = f
-        return sg
-
-    def _mergeable(self, m: _Segment, s: _Segment) -> bool:
-        p = self.params
-        ang = abs((s.angle - m.angle + math.pi / 2) % math.pi - math.pi / 2)
-        if ang > math.radians(p.merge_theta_deg):
-            return False
-        dm = m.direction
-        nrm = np.array([-dm[1], dm[0]])
-        if max(abs((s.p0 - m.p0) @ nrm), abs((s.p1 - m.p0) @ nrm)) > p.merge_rho_px:
-            return False
-        t = np.array([(s.p0 - m.p0) @ dm, (s.p1 - m.p0) @ dm])
-        return max(t.min() - m.length, -t.max(), 0.0) <= p.merge_gap_px
-
-    def _merge(self, segs: list[_Segment], pts: np.ndarray) -> list[_Segment]:
-        """Greedy merge of collinear segments, longest first, repeated until nothing changes
-        (a merge can bring a segment within reach of one examined earlier)."""
-        p = self.params
-        segs = sorted(segs, key=lambda s: -s.length)
-        changed = True
-        while changed:
-            changed = False
-            out: list[_Segment] = []
-            for s in segs:
-                for i, m in enumerate(out):
-                    if not self._mergeable(m, s):
-                        continue
-                    # gaps up to merge_gap_px are bridged: crests are partly hidden by nearer ones
-                    f = _fit_segment(pts, _union(m.idx, s.idx, pts.shape[0]),
-                                     max(p.merge_gap_px, p.max_gap), p.min_length)
-                    if f is not None and f.length >= m.length:
-                        out[i] = f
-                        changed = True
-                        break
-                else:
-                    out.append(s)
-            segs = sorted(out, key=lambda s: -s.length)
-        return segs
+            raw = np.zeros((0, 2)) if raw is None else raw.reshape(-1, 2)[:p.max_hough_lines]
+            rows = line_segments.segments_from_standard(pts, np.ascontiguousarray(raw, dtype=np.float64),
+                                                        v_shift, *merge)
+        return [_Segment(r) for r in rows]
 
     # ------------------------------------------------------------------ main entry
     def detect(self, image: np.ndarray, mask: np.ndarray | None = None, *,
@@ -812,9 +634,7 @@ class WaveLineDetector:
             dd = disparity.astype(np.float32)
             dmap = np.where(np.isfinite(dd) & (dd > 0), dd, np.nan).astype(np.float32)
 
-        segs, pts = self._segments(edges)
-        segs = [self._grow(sg, pts) for sg in self._merge(segs, pts)]
-        segs = self._merge(segs, pts)  # grown segments may now overlap
+        segs = self._segments(edges)
         n_cand = len(segs)
 
         # horizon filter

@@ -1,0 +1,96 @@
+"""Compiled segment stages of the wave-line detector on point sets with known lines."""
+import math
+
+import numpy as np
+
+from wave_perception import line_segments as ls
+
+
+def _points(*runs):
+    """Edge pixels (u, v) of lines v = v0 + slope * (u - u0) for u in [u0, u1), sorted by v."""
+    pts = []
+    for u0, u1, v0, slope in runs:
+        u = np.arange(u0, u1, dtype=float)
+        pts.append(np.stack([u, np.round(v0 + slope * (u - u0))], 1))
+    pts = np.concatenate(pts)
+    return np.ascontiguousarray(pts[np.lexsort((pts[:, 0], pts[:, 1]))])
+
+
+MERGE = dict(band=2.0, max_gap=16.0, min_length=30.0, merge_theta=math.radians(4.0),
+             merge_rho=4.0, merge_gap=40.0)
+
+
+def _run(pts, raw):
+    return ls.segments_from_probabilistic(pts, np.asarray(raw, float), *MERGE.values())
+
+
+def test_fit_keeps_the_longest_gap_limited_run():
+    pts = _points((0, 100, 50, 0.0), (130, 160, 50, 0.0))  # 30 px gap > max_gap 16
+    ok, row, idx = ls._fit(pts, np.arange(len(pts)), 16.0, 30.0, False, 0.0, 0.0)
+    assert ok
+    assert row[ls.P0U] == 0.0 and row[ls.P1U] == 99.0
+    assert row[ls.P0V] == row[ls.P1V] == 50.0
+    assert idx.size == 100 and np.all(np.diff(idx) > 0)
+    assert row[ls.COVERAGE] == 1.0
+    # with an anchor the run nearest to it wins
+    ok, row, _ = ls._fit(pts, np.arange(len(pts)), 16.0, 20.0, True, 150.0, 50.0)
+    assert ok and row[ls.P0U] == 130.0 and row[ls.P1U] == 159.0
+    # too short a run is refused
+    ok, _, _ = ls._fit(pts, np.arange(len(pts)), 16.0, 120.0, False, 0.0, 0.0)
+    assert not ok
+
+
+def test_broken_crest_is_merged_across_a_hidden_stretch():
+    # a crest at v = 80 hidden over 30 px (bridged: < merge_gap 40) and an unrelated line 20 px below
+    pts = _points((10, 200, 80, 0.0), (230, 400, 80, 0.0), (50, 300, 100, 0.0))
+    raw = [(10, 80, 120, 80), (100, 80, 199, 80), (240, 80, 390, 80), (60, 100, 290, 100)]
+    rows = _run(pts, raw)
+    assert rows.shape[0] == 2
+    crest = rows[np.argmin(np.abs(rows[:, ls.P0V] - 80))]
+    assert crest[ls.P0U] == 10.0 and crest[ls.P1U] == 399.0
+    assert abs(crest[ls.ANGLE]) < 1e-12
+    # 360 px supported on a 389 px line (coverage counts 1 px bins over length + 1)
+    assert math.isclose(crest[ls.COVERAGE], 360 / 390, rel_tol=1e-12)
+    other = rows[np.argmin(np.abs(rows[:, ls.P0V] - 100))]
+    assert other[ls.P0U] == 50.0 and other[ls.P1U] == 299.0
+
+
+def test_lines_too_far_apart_in_angle_or_offset_stay_apart():
+    # same place, 10 deg apart: not merged (merge_theta 4 deg)
+    pts = _points((0, 150, 60, 0.0), (200, 350, 60, math.tan(math.radians(10))))
+    rows = _run(pts, [(0, 60, 149, 60), (200, 60, 349, 60 + 149 * math.tan(math.radians(10)))])
+    assert rows.shape[0] == 2
+    # parallel, 6 px apart (merge_rho 4 px): not merged
+    pts = _points((0, 150, 60, 0.0), (160, 300, 66, 0.0))
+    rows = _run(pts, [(0, 60, 149, 60), (160, 66, 299, 66)])
+    assert rows.shape[0] == 2
+
+
+def test_short_hough_segment_grows_over_its_edge_run():
+    pts = _points((20, 500, 150, 0.05))
+    rows = _run(pts, [(200, 159, 260, 162)])  # a 60 px piece of a 480 px edge
+    assert rows.shape[0] == 1
+    # the ends of the rounded (stair-step) pixels, projected onto the fitted line
+    assert abs(rows[0, ls.P0U] - 20.0) < 0.5 and abs(rows[0, ls.P1U] - 499.0) < 0.5
+    assert math.isclose(math.tan(rows[0, ls.ANGLE]), 0.05, rel_tol=0.02)
+
+
+def test_standard_hough_lines_take_unused_pixels_once():
+    pts = _points((0, 300, 40, 0.0))
+    # the same line twice (as two accumulator peaks): the second finds its pixels used
+    raw = np.array([(40.0, math.pi / 2), (40.5, math.pi / 2)])
+    rows = ls.segments_from_standard(pts, raw, 0.0, *MERGE.values())
+    assert rows.shape[0] == 1
+    assert rows[0, ls.P0U] == 0.0 and rows[0, ls.P1U] == 299.0
+
+
+def test_union_of_sorted_indices():
+    a = np.array([1, 3, 5, 9], np.int64)
+    b = np.array([0, 3, 4, 9, 12], np.int64)
+    assert ls._union(a, b).tolist() == [0, 1, 3, 4, 5, 9, 12]
+    assert ls._union(a, np.empty(0, np.int64)).tolist() == a.tolist()
+
+
+def test_no_segment_from_too_few_points():
+    pts = _points((0, 20, 10, 0.0))  # 20 px < min_length 30
+    assert _run(pts, [(0, 10, 19, 10)]).shape == (0, ls.SEG_FIELDS)

@@ -1,0 +1,317 @@
+"""Compiled line-segment stages of the wave-line detector: refit of Hough segments to edge pixels,
+collinear merge, growth.  Plain numba, no OpenCV and no ROS.
+
+Points are edge-pixel positions (N x 2, float64, columns u and v in px) sorted by v, as
+``np.nonzero`` of an edge map returns them.  A segment is a row of ``SEG_FIELDS`` floats plus the
+sorted indices (into the points) of the edge pixels it was fitted to.
+
+Why compiled: a rendered sea frame gives ~60 Hough segments and several hundred merge attempts,
+each a small fit; in numpy the per-call overhead dominated (bags/sea frames: refit + merge + grow
+18.9 ms per frame in numpy, see ``./wave bench waves`` for the compiled figure).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .jit import njit_cached
+
+# columns of a segment row
+P0U, P0V, P1U, P1V, COVERAGE, LENGTH, DIRU, DIRV, ANGLE = range(9)
+SEG_FIELDS = 9
+
+
+@njit_cached
+def _tls_core(q, sel, m):
+    """Centroid (cx, cy) and unit direction (dx, dy) of the total-least-squares line through the
+    points q[sel[:m]] (px): the principal axis of the 2x2 scatter matrix, in closed form."""
+    cx = 0.0
+    cy = 0.0
+    for j in range(m):
+        cx += q[sel[j], 0]
+        cy += q[sel[j], 1]
+    cx /= m
+    cy /= m
+    sxx = 0.0
+    syy = 0.0
+    sxy = 0.0
+    for j in range(m):
+        rx = q[sel[j], 0] - cx
+        ry = q[sel[j], 1] - cy
+        sxx += rx * rx
+        syy += ry * ry
+        sxy += rx * ry
+    a = 0.5 * math.atan2(2.0 * sxy, sxx - syy)
+    return cx, cy, math.cos(a), math.sin(a)
+
+
+@njit_cached
+def _fit_core(q, max_gap, min_length, use_anchor, ax, ay):
+    """TLS line through the points q (N x 2, px), cut to its longest gap-limited run of points
+    (or, with use_anchor, the run nearest to (ax, ay)) and refitted to that run:
+    (ok, p0u, p0v, p1u, p1v, coverage, positions in q of the kept run, ascending)."""
+    n = q.shape[0]
+    cx, cy, dx, dy = _tls_core(q, np.arange(n), n)
+    t = np.empty(n)
+    for i in range(n):
+        t[i] = (q[i, 0] - cx) * dx + (q[i, 1] - cy) * dy
+    ts = np.sort(t)  # a run is a range of sorted positions: the values alone find it
+    ta = (ax - cx) * dx + (ay - cy) * dy
+    best, best_lo, best_hi, lo = -1.0, 0, 0, 0
+    for j in range(1, n + 1):
+        if j == n or ts[j] - ts[j - 1] > max_gap:  # a run of points ends at j - 1
+            hi = j - 1
+            if use_anchor:  # the run nearest to the anchor (first of equals)
+                score = max(ts[lo] - ta, 0.0) + max(ta - ts[hi], 0.0)
+                if best < 0.0 or score < best:
+                    best, best_lo, best_hi = score, lo, hi
+            else:  # the longest run (first of equals)
+                score = ts[hi] - ts[lo]
+                if score > best:
+                    best, best_lo, best_hi = score, lo, hi
+            lo = j
+    if ts[best_hi] - ts[best_lo] < min_length:
+        return False, 0.0, 0.0, 0.0, 0.0, 0.0, np.empty(0, np.int64)
+    t_lo, t_hi = ts[best_lo], ts[best_hi]
+    keep = np.empty(best_hi - best_lo + 1, np.int64)
+    m = 0
+    for i in range(n):
+        if t_lo <= t[i] <= t_hi:
+            keep[m] = i
+            m += 1
+    if m != n:  # refit on the kept run only
+        cx, cy, dx, dy = _tls_core(q, keep, m)
+    tk = np.empty(m)
+    for j in range(m):
+        tk[j] = (q[keep[j], 0] - cx) * dx + (q[keep[j], 1] - cy) * dy
+    t0, t1 = tk.min(), tk.max()
+    p0x, p0y, p1x, p1y = cx + t0 * dx, cy + t0 * dy, cx + t1 * dx, cy + t1 * dy
+    if p0x > p1x:  # endpoints ordered by u for a stable output
+        p0x, p0y, p1x, p1y = p1x, p1y, p0x, p0y
+    length = max(t1 - t0, 1e-9)
+    # distinct positions along the line (1 px bins) over the length = fraction of line supported
+    seen = np.zeros(int(np.rint(t1 - t0)) + 2, np.bool_)
+    count = 0
+    for j in range(m):
+        b = int(np.rint(tk[j] - t0))
+        if not seen[b]:
+            seen[b] = True
+            count += 1
+    return True, p0x, p0y, p1x, p1y, min(1.0, count / (length + 1.0)), keep
+
+
+@njit_cached
+def _fit(pts, idx, max_gap, min_length, use_anchor, ax, ay):
+    """Segment fitted to pts[idx] (idx ascending; see :func:`_fit_core`): (ok, row, ascending
+    point indices)."""
+    row = np.zeros(SEG_FIELDS)
+    if idx.size < 2:
+        return False, row, np.empty(0, np.int64)
+    q = np.empty((idx.size, 2))
+    for j in range(idx.size):
+        q[j, 0] = pts[idx[j], 0]
+        q[j, 1] = pts[idx[j], 1]
+    ok, p0x, p0y, p1x, p1y, coverage, keep = _fit_core(q, max_gap, min_length, use_anchor, ax, ay)
+    if not ok:
+        return False, row, np.empty(0, np.int64)
+    du, dv = p1x - p0x, p1y - p0y
+    length = math.hypot(du, dv)
+    norm = max(length, 1e-12)
+    row[P0U], row[P0V], row[P1U], row[P1V] = p0x, p0y, p1x, p1y
+    row[COVERAGE], row[LENGTH] = coverage, length
+    row[DIRU], row[DIRV], row[ANGLE] = du / norm, dv / norm, math.atan2(dv, du)
+    return True, row, idx[keep]
+
+
+@njit_cached
+def _inliers(pts, p0u, p0v, p1u, p1v, band, extend):
+    """Indices (ascending) of pts within band px of the line p0-p1 and within its extent
+    (+ extend px).  pts sorted by v: only the rows the segment can reach are examined."""
+    du, dv = p1u - p0u, p1v - p0v
+    length = max(math.hypot(du, dv), 1e-9)
+    du /= length
+    dv /= length
+    reach = band + extend
+    v = pts[:, 1]
+    lo = np.searchsorted(v, min(p0v, p1v) - reach, side="left")
+    hi = np.searchsorted(v, max(p0v, p1v) + reach, side="right")
+    out = np.empty(max(hi - lo, 0), np.int64)
+    k = 0
+    for i in range(lo, hi):
+        ru, rv = pts[i, 0] - p0u, pts[i, 1] - p0v
+        t = ru * du + rv * dv
+        nrm = ru * -dv + rv * du
+        if abs(nrm) <= band and t >= -extend and t <= length + extend:
+            out[k] = i
+            k += 1
+    return out[:k]
+
+
+@njit_cached
+def _union(a, b):
+    """Sorted union of two sorted index arrays."""
+    out = np.empty(a.size + b.size, np.int64)
+    i = j = k = 0
+    while i < a.size or j < b.size:
+        if j >= b.size or (i < a.size and a[i] < b[j]):
+            x = a[i]
+            i += 1
+        elif i >= a.size or b[j] < a[i]:
+            x = b[j]
+            j += 1
+        else:
+            x = a[i]
+            i += 1
+            j += 1
+        out[k] = x
+        k += 1
+    return out[:k]
+
+
+@njit_cached
+def _mergeable(m, s, merge_theta, merge_rho, merge_gap):
+    """Segment rows m and s are collinear within the angle (rad), perpendicular (px) and
+    along-line gap (px) tolerances, measured in m's frame."""
+    ang = abs((s[ANGLE] - m[ANGLE] + math.pi / 2) % math.pi - math.pi / 2)
+    if ang > merge_theta:
+        return False
+    du, dv = m[DIRU], m[DIRV]
+    a_u, a_v = s[P0U] - m[P0U], s[P0V] - m[P0V]
+    b_u, b_v = s[P1U] - m[P0U], s[P1V] - m[P0V]
+    if max(abs(a_u * -dv + a_v * du), abs(b_u * -dv + b_v * du)) > merge_rho:
+        return False
+    ta = a_u * du + a_v * dv
+    tb = b_u * du + b_v * dv
+    return max(min(ta, tb) - m[LENGTH], -max(ta, tb), 0.0) <= merge_gap
+
+
+@njit_cached
+def _by_length(rows, idxs, uids):
+    """Segments sorted by decreasing length, ties in their current order."""
+    n = len(rows)
+    lengths = np.empty(n)
+    for i in range(n):
+        lengths[i] = -rows[i][LENGTH]
+    order = np.argsort(lengths, kind="mergesort")
+    return [rows[i] for i in order], [idxs[i] for i in order], [uids[i] for i in order]
+
+
+@njit_cached
+def _merge(pts, rows, idxs, max_gap, min_length, merge_theta, merge_rho, merge_gap):
+    """Greedy merge of collinear segments, longest first, repeated until nothing changes (a merge
+    can bring a segment within reach of one examined earlier).  Gaps up to merge_gap px are
+    bridged: crests are partly hidden by nearer ones."""
+    uids = [k for k in range(len(rows))]  # a segment's id: a refused pair stays refused
+    next_uid = len(rows)
+    refused = {(-1, -1)}
+    rows, idxs, uids = _by_length(rows, idxs, uids)
+    gap = max(merge_gap, max_gap)
+    changed = True
+    while changed:
+        changed = False
+        out_rows = [rows[0] for _ in range(0)]
+        out_idxs = [idxs[0] for _ in range(0)]
+        out_uids = [0 for _ in range(0)]
+        for k in range(len(rows)):
+            s = rows[k]
+            merged = False
+            for i in range(len(out_rows)):
+                m = out_rows[i]
+                if (out_uids[i], uids[k]) in refused or not _mergeable(m, s, merge_theta, merge_rho, merge_gap):
+                    continue
+                ok, f, fidx = _fit(pts, _union(out_idxs[i], idxs[k]), gap, min_length, False, 0.0, 0.0)
+                if ok and f[LENGTH] >= m[LENGTH]:
+                    out_rows[i] = f
+                    out_idxs[i] = fidx
+                    out_uids[i] = next_uid
+                    next_uid += 1
+                    changed = True
+                    merged = True
+                    break
+                refused.add((out_uids[i], uids[k]))
+            if not merged:
+                out_rows.append(s)
+                out_idxs.append(idxs[k])
+                out_uids.append(uids[k])
+        rows, idxs, uids = _by_length(out_rows, out_idxs, out_uids)
+    return rows, idxs
+
+
+@njit_cached
+def _grow(pts, rows, idxs, band, max_gap, min_length):
+    """Each segment extended along its line over the run of edge pixels it lies in (the
+    probabilistic Hough leaves the ends of long lines to votes it no longer has)."""
+    reach = 0.0
+    if pts.shape[0]:
+        reach = (pts[:, 0].max() - pts[:, 0].min()) + (pts[:, 1].max() - pts[:, 1].min())
+    for k in range(len(rows)):
+        s = rows[k]
+        idx = _inliers(pts, s[P0U], s[P0V], s[P1U], s[P1V], band, reach)
+        ok, f, fidx = _fit(pts, idx, max_gap, min_length, True,
+                           0.5 * (s[P0U] + s[P1U]), 0.5 * (s[P0V] + s[P1V]))
+        if ok and f[LENGTH] > s[LENGTH] + 0.5:
+            rows[k] = f
+            idxs[k] = fidx
+    return rows, idxs
+
+
+@njit_cached
+def _stack(rows):
+    out = np.empty((len(rows), SEG_FIELDS))
+    for i in range(len(rows)):
+        out[i] = rows[i]
+    return out
+
+
+@njit_cached
+def _merge_grow_merge(pts, rows, idxs, band, max_gap, min_length, merge_theta, merge_rho, merge_gap):
+    rows, idxs = _merge(pts, rows, idxs, max_gap, min_length, merge_theta, merge_rho, merge_gap)
+    rows, idxs = _grow(pts, rows, idxs, band, max_gap, min_length)
+    rows, idxs = _merge(pts, rows, idxs, max_gap, min_length, merge_theta, merge_rho, merge_gap)
+    return _stack(rows)
+
+
+@njit_cached
+def segments_from_probabilistic(pts, raw, band, max_gap, min_length, merge_theta, merge_rho, merge_gap):
+    """Crest segments (M x SEG_FIELDS, longest first) from probabilistic-Hough segments raw
+    (K x 4: u1, v1, u2, v2 in the points' coordinates): each refitted to the edge pixels within
+    band px of it, then merged, grown and merged again.  Angles in rad, lengths in px."""
+    rows = [np.zeros(SEG_FIELDS) for _ in range(0)]
+    idxs = [np.zeros(0, np.int64) for _ in range(0)]
+    for k in range(raw.shape[0]):
+        idx = _inliers(pts, raw[k, 0], raw[k, 1], raw[k, 2], raw[k, 3], band, max_gap)
+        ok, f, fidx = _fit(pts, idx, max_gap, min_length, False, 0.0, 0.0)
+        if ok:
+            rows.append(f)
+            idxs.append(fidx)
+    if len(rows) == 0:
+        return np.zeros((0, SEG_FIELDS))
+    return _merge_grow_merge(pts, rows, idxs, band, max_gap, min_length, merge_theta, merge_rho, merge_gap)
+
+
+@njit_cached
+def segments_from_standard(pts, raw, v_shift, band, max_gap, min_length, merge_theta, merge_rho, merge_gap):
+    """As :func:`segments_from_probabilistic` for standard-Hough lines raw (K x 2: rho px, theta
+    rad, strongest first, found on rows v + v_shift): each takes the longest gap-limited run of the
+    not yet used edge pixels within band px of it."""
+    rows = [np.zeros(SEG_FIELDS) for _ in range(0)]
+    idxs = [np.zeros(0, np.int64) for _ in range(0)]
+    n = pts.shape[0]
+    used = np.zeros(n, np.bool_)
+    for k in range(raw.shape[0]):
+        c, s = math.cos(raw[k, 1]), math.sin(raw[k, 1])
+        idx = np.empty(n, np.int64)
+        m = 0
+        for i in range(n):
+            if not used[i] and abs(pts[i, 0] * c + (pts[i, 1] + v_shift) * s - raw[k, 0]) <= band:
+                idx[m] = i
+                m += 1
+        ok, f, fidx = _fit(pts, idx[:m], max_gap, min_length, False, 0.0, 0.0)
+        if ok:
+            used[fidx] = True
+            rows.append(f)
+            idxs.append(fidx)
+    if len(rows) == 0:
+        return np.zeros((0, SEG_FIELDS))
+    return _merge_grow_merge(pts, rows, idxs, band, max_gap, min_length, merge_theta, merge_rho, merge_gap)

@@ -94,3 +94,45 @@ def test_union_of_sorted_indices():
 def test_no_segment_from_too_few_points():
     pts = _points((0, 20, 10, 0.0))  # 20 px < min_length 30
     assert _run(pts, [(0, 10, 19, 10)]).shape == (0, ls.SEG_FIELDS)
+
+
+def test_sorted_positions_equal_a_sort():
+    rng = np.random.default_rng(1)
+    for n in (1, 2, 7, 300, 1300):
+        for scale in (1e-3, 1.0, 50.0, 1e4):  # within one bucket ... sparser than the buckets
+            t = rng.normal(0.0, scale, n) * rng.random(n)
+            assert np.array_equal(ls._sorted_positions(t), np.sort(t))
+    t = np.repeat(np.arange(10.0), 3)[::-1].copy()  # ties, reversed
+    assert np.array_equal(ls._sorted_positions(t), np.sort(t))
+
+
+def test_disparity_at_line_reads_the_plane_under_the_line():
+    # sea-plane disparity d = 0.2 (v - 100) + 0.01 u, a few wild pixels and a hole
+    v, u = np.mgrid[0:200, 0:300].astype(np.float32)
+    d = (0.2 * (v - 100) + 0.01 * u).astype(np.float32)
+    d[d <= 0] = np.nan
+    d[152:154, 100:110] = 30.0  # outliers in the sampled band
+    d[150:158, 200:230] = np.nan  # a hole in it
+    ok, d_mid, res_std = ls.disparity_at_line(d, 50.0, 148.0, 250.0, 148.0, 2.0, 6.0, 5)
+    assert ok
+    assert abs(d_mid - (0.2 * 48 + 0.01 * 150)) < 1e-4  # extrapolated onto the line, outliers out
+    assert res_std < 1e-4
+    # nothing valid below the line: no disparity
+    d[140:170] = np.nan
+    assert not ls.disparity_at_line(d, 50.0, 148.0, 250.0, 148.0, 2.0, 6.0, 5)[0]
+
+
+def test_disparity_edges_under_holes_and_at_jumps():
+    d = np.full((40, 60), 5.0, np.float32)
+    valid = np.ones(d.shape, bool)
+    valid[10:15, 5:20] = False  # a hole: its lower boundary is row 15
+    d[25:, 30:50] = 6.0  # a 1 px step up at row 25 (near crest below, far water above)
+    labels = np.zeros(d.shape, np.int32)
+    labels[10:15, 5:20] = 1
+    below = np.ones(d.shape, bool)
+    edges = ls.disparity_edges(d, valid, labels, np.array([False, True]), below, 0.2, 0.08)
+    assert set(zip(*np.nonzero(edges))) == {(15, u) for u in range(5, 20)} | {(25, u) for u in range(30, 50)}
+    # a hole that does not qualify, a step below the thresholds, or above the horizon: no edge
+    assert not ls.disparity_edges(d, valid, labels, np.array([False, False]), below, 2.0, 0.08).any()
+    below[:30] = False
+    assert not ls.disparity_edges(d, valid, labels, np.array([False, True]), below, 0.2, 0.08).any()

@@ -1,13 +1,15 @@
-"""Compiled line-segment stages of the wave-line detector: refit of Hough segments to edge pixels,
-collinear merge, growth.  Plain numba, no OpenCV and no ROS.
+"""Compiled stages of the wave-line detector: the disparity edge map, the refit of Hough segments
+to edge pixels, collinear merge and growth, and the disparity read under a line.  Plain numba, no
+OpenCV and no ROS.
 
 Points are edge-pixel positions (N x 2, float64, columns u and v in px) sorted by v, as
 ``np.nonzero`` of an edge map returns them.  A segment is a row of ``SEG_FIELDS`` floats plus the
-sorted indices (into the points) of the edge pixels it was fitted to.
+ascending indices (into the points) of the edge pixels it was fitted to.
 
-Why compiled: a rendered sea frame gives ~60 Hough segments and several hundred merge attempts,
-each a small fit; in numpy the per-call overhead dominated (bags/sea frames: refit + merge + grow
-18.9 ms per frame in numpy, see ``./wave bench waves`` for the compiled figure).
+Why compiled: a rendered sea frame gives ~50 Hough segments and several hundred merge attempts,
+each a small fit of up to ~1300 pixels; in numpy the per-call overhead dominated (30 frames of
+a 30 s scene at 0.5 m: refit + merge + grow 18.9 ms per frame in numpy, 2.4 ms compiled, with
+the same lines).
 """
 from __future__ import annotations
 
@@ -47,6 +49,35 @@ def _tls_core(q, sel, m):
 
 
 @njit_cached
+def _sorted_positions(t):
+    """np.sort(t) for positions along a line (px): pixels spread along it a few per px, so a
+    bucket pass (1 px buckets) and an insertion sort inside the buckets beat a comparison sort."""
+    n = t.size
+    lo, hi = t.min(), t.max()
+    n_buckets = int(hi - lo) + 1
+    if n_buckets > 4 * n + 64:  # sparse points: not worth buckets
+        return np.sort(t)
+    start = np.zeros(n_buckets + 1, np.int64)
+    for i in range(n):
+        start[int(t[i] - lo) + 1] += 1
+    for b in range(n_buckets):
+        start[b + 1] += start[b]
+    out = np.empty(n)
+    for i in range(n):
+        b = int(t[i] - lo)
+        out[start[b]] = t[i]
+        start[b] += 1
+    for i in range(1, n):  # only values within one bucket are out of order
+        x = out[i]
+        j = i - 1
+        while j >= 0 and out[j] > x:
+            out[j + 1] = out[j]
+            j -= 1
+        out[j + 1] = x
+    return out
+
+
+@njit_cached
 def _fit_core(q, max_gap, min_length, use_anchor, ax, ay):
     """TLS line through the points q (N x 2, px), cut to its longest gap-limited run of points
     (or, with use_anchor, the run nearest to (ax, ay)) and refitted to that run:
@@ -56,7 +87,7 @@ def _fit_core(q, max_gap, min_length, use_anchor, ax, ay):
     t = np.empty(n)
     for i in range(n):
         t[i] = (q[i, 0] - cx) * dx + (q[i, 1] - cy) * dy
-    ts = np.sort(t)  # a run is a range of sorted positions: the values alone find it
+    ts = _sorted_positions(t)  # a run is a range of sorted positions: the values alone find it
     ta = (ax - cx) * dx + (ay - cy) * dy
     best, best_lo, best_hi, lo = -1.0, 0, 0, 0
     for j in range(1, n + 1):
@@ -315,3 +346,60 @@ def segments_from_standard(pts, raw, v_shift, band, max_gap, min_length, merge_t
     if len(rows) == 0:
         return np.zeros((0, SEG_FIELDS))
     return _merge_grow_merge(pts, rows, idxs, band, max_gap, min_length, merge_theta, merge_rho, merge_gap)
+
+
+@njit_cached
+def disparity_edges(d, valid, labels, ok, below, jump_min, jump_rel):
+    """Crest edge map (bool, H x W) of a disparity map d (px, float32): a valid pixel below the
+    horizon (below) that lies under a qualifying hole pixel (ok[labels] of the row above), or
+    whose disparity exceeds the one above by more than jump_min px and jump_rel x its own (near
+    crest below, far water above; both valid).  jump_min <= 0 turns the jump cue off."""
+    h, w = d.shape
+    edges = np.zeros((h, w), np.bool_)
+    for v in range(1, h):
+        for u in range(w):
+            if not (valid[v, u] and below[v, u]):
+                continue
+            if not valid[v - 1, u]:
+                edges[v, u] = ok[labels[v - 1, u]]
+            elif jump_min > 0:
+                step = d[v, u] - d[v - 1, u]  # float32, as the map
+                edges[v, u] = step > jump_min and step > jump_rel * d[v, u]
+    return edges
+
+
+@njit_cached
+def disparity_at_line(dmap, p0u, p0v, p1u, p1v, off0, off1, min_samples):
+    """Disparity (px) of the line p0-p1 at its midpoint, from the valid disparity sampled
+    off0..off1 px below it (16 x 3 samples): an affine fit d = a + b (u - um) + c (v - vm) (a
+    plane's disparity is affine in u, v) with one pass of 3-MAD outlier rejection, read at the
+    midpoint.  (ok, disparity, residual std; 0 with fewer than 3 residuals)."""
+    h, w = dmap.shape
+    um, vm = 0.5 * (p0u + p1u), 0.5 * (p0v + p1v)
+    n_along, n_off = 16, 3
+    a = np.empty((n_along * n_off, 3))
+    y = np.empty(n_along * n_off)
+    k = 0
+    for i in range(n_off):
+        off = off0 + (off1 - off0) * i / (n_off - 1)
+        for j in range(n_along):
+            t = j / (n_along - 1)
+            ui = min(max(int(np.rint(p0u + t * (p1u - p0u))), 0), w - 1)
+            vi = min(max(int(np.rint(p0v + t * (p1v - p0v) + off)), 0), h - 1)
+            dv = dmap[vi, ui]
+            if np.isfinite(dv) and dv > 0:
+                a[k, 0], a[k, 1], a[k, 2] = 1.0, ui - um, vi - vm
+                y[k] = dv
+                k += 1
+    if k < min_samples:
+        return False, 0.0, 0.0
+    a, y = a[:k], y[:k]
+    coef = np.linalg.lstsq(a, y)[0]
+    res = y - a @ coef
+    mad = 1.4826 * np.median(np.abs(res))
+    inl = np.abs(res) <= max(3.0 * mad, 1e-6)
+    if inl.sum() >= min_samples:
+        ai, yi = a[inl], y[inl]
+        coef = np.linalg.lstsq(ai, yi)[0]
+        res = yi - ai @ coef
+    return True, coef[0], np.std(res) if res.size > 2 else 0.0

@@ -471,20 +471,9 @@ class WaveLineDetector:
                 valid &= (mask >= p.confidence_threshold) if mask.dtype.kind == "f" else mask.astype(bool)
             invalid = ~valid
             labels, areas, ok = self._holes(invalid, below, top_band)
-            edges = np.zeros((h, w), bool)
-            # candidates: valid pixel under an invalid one; keep those under a qualifying hole
-            cand = valid[1:] & invalid[:-1]
-            vv, uu = np.nonzero(cand)
-            keep = ok[labels[vv, uu]]
-            edges[vv[keep] + 1, uu[keep]] = True
-            if p.jump_min_px > 0:
-                with np.errstate(invalid="ignore"):
-                    step = cv2.subtract(d[1:], d[:-1])  # near (row v) minus far (row v-1)
-                    vv, uu = np.nonzero(step > p.jump_min_px)
-                    big = step[vv, uu] > p.jump_rel * d[vv + 1, uu]
-                    vv, uu = vv[big], uu[big]
-                    ok_j = valid[vv + 1, uu] & valid[vv, uu]
-                    edges[vv[ok_j] + 1, uu[ok_j]] = True
+            edges = line_segments.disparity_edges(
+                d, valid, labels, ok, np.ones((h, w), bool) if below is None else below,
+                float(p.jump_min_px), float(p.jump_rel))
             hole = None  # not materialised (saves a full-image lookup)
             dmap = np.where(valid, d, np.nan) if mask is not None else d
             return edges, labels, areas, ok, hole, dmap
@@ -758,40 +747,19 @@ class WaveLineDetector:
         rng_h, bearing, dep = sea_point(um, vm, camera, roll, pitch, heave)
         ln.bearing = float(bearing)
         if dmap is not None:
-            h, w = dmap.shape
-            b0, b1 = p.disparity_band_px
-            u, v = self._samples(s, 16, np.linspace(b0, b1, 3))
-            ui = np.clip(np.round(u).astype(int), 0, w - 1)
-            vi = np.clip(np.round(v).astype(int), 0, h - 1)
-            d = dmap[vi, ui].ravel()  # rows: offsets below the line, columns: along it
-            with np.errstate(invalid="ignore"):
-                good = np.isfinite(d) & (d > 0)
-            if good.sum() >= p.disparity_min_samples:
-                # a plane's disparity is affine in (u, v): fit d = a + b (u - um) + c (v - vm)
-                # to the sampled pixels (one pass of 3-MAD outlier rejection) and read it at the
-                # line's midpoint: the crest's own disparity, not that of the water a few px nearer
-                uu = ui.ravel()[good] - um
-                vv = vi.ravel()[good] - vm
-                dg = d[good].astype(np.float64)
-                A = np.stack([np.ones_like(uu), uu, vv], 1)
-                coef = np.linalg.lstsq(A, dg, rcond=None)[0]
-                res = dg - A @ coef
-                mad = 1.4826 * float(np.median(np.abs(res)))
-                inl = np.abs(res) <= max(3.0 * mad, 1e-6)
-                if inl.sum() >= p.disparity_min_samples:
-                    coef = np.linalg.lstsq(A[inl], dg[inl], rcond=None)[0]
-                    res = dg[inl] - A[inl] @ coef
-                d_mid = float(coef[0])
-                if d_mid > 0:
-                    r, b = range_from_disparity(um, vm, d_mid, camera, roll, pitch)
-                    # Z = fB/d -> sigma_Z = Z^2 sigma_d / (fB); sigma_d: matcher noise or the fit
-                    # residual, whichever is larger (matcher errors are correlated along a line)
-                    sig_d = max(p.disparity_std_px, float(np.std(res)) if res.size > 2 else 0.0)
-                    ln.range = float(r)
-                    ln.range_std = float(r) ** 2 * sig_d / (camera.disparity_focal * camera.baseline)
-                    ln.bearing = float(b)
-                    ln.range_source = RANGE_FROM_DISPARITY
-                    return
+            ok, d_mid, res_std = line_segments.disparity_at_line(
+                dmap, float(s.p0[0]), float(s.p0[1]), float(s.p1[0]), float(s.p1[1]),
+                float(p.disparity_band_px[0]), float(p.disparity_band_px[1]), int(p.disparity_min_samples))
+            if ok and d_mid > 0:
+                r, b = range_from_disparity(um, vm, d_mid, camera, roll, pitch)
+                # Z = fB/d -> sigma_Z = Z^2 sigma_d / (fB); sigma_d: matcher noise or the fit
+                # residual, whichever is larger (matcher errors are correlated along a line)
+                sig_d = max(p.disparity_std_px, res_std)
+                ln.range = float(r)
+                ln.range_std = float(r) ** 2 * sig_d / (camera.disparity_focal * camera.baseline)
+                ln.bearing = float(b)
+                ln.range_source = RANGE_FROM_DISPARITY
+                return
         if math.isfinite(float(rng_h)) and dep > 0:
             ln.range = float(rng_h)
             # range = h / tan(delta): dR/ddelta = -h / sin^2(delta); dR/dh = R / h

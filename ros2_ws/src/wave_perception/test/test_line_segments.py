@@ -136,3 +136,16 @@ def test_disparity_edges_under_holes_and_at_jumps():
     assert not ls.disparity_edges(d, valid, labels, np.array([False, False]), below, 2.0, 0.08).any()
     below[:30] = False
     assert not ls.disparity_edges(d, valid, labels, np.array([False, True]), below, 0.2, 0.08).any()
+
+
+def test_hole_area_behind_is_the_hole_most_of_the_line_hides():
+    labels = np.zeros((60, 100), np.int32)
+    labels[30:40, 10:70] = 1  # behind most of the line (rows 37-39 are sampled: 1-3 px above 40)
+    labels[30:40, 70:90] = 2  # behind the rest
+    areas = np.array([0.0, 600.0, 200.0])
+    ok = np.array([False, True, True])
+    assert ls.hole_area_behind(labels, areas, ok, 10.0, 40.0, 89.0, 40.0) == 600.0
+    ok[1] = False  # hole 1 does not qualify: the other one is reported
+    assert ls.hole_area_behind(labels, areas, ok, 10.0, 40.0, 89.0, 40.0) == 200.0
+    # nothing behind a line lower down
+    assert ls.hole_area_behind(labels, areas, ok, 10.0, 50.0, 89.0, 50.0) == 0.0

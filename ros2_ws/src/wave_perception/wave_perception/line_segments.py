@@ -403,3 +403,32 @@ def disparity_at_line(dmap, p0u, p0v, p1u, p1v, off0, off1, min_samples):
         coef = np.linalg.lstsq(ai, yi)[0]
         res = yi - ai @ coef
     return True, coef[0], np.std(res) if res.size > 2 else 0.0
+
+
+@njit_cached
+def hole_area_behind(labels, areas, ok, p0u, p0v, p1u, p1v):
+    """Area (px^2) of the qualifying hole (ok[labels]) found most often 1-3 px above (behind)
+    the line p0-p1, sampled at 24 points along it; 0 if none."""
+    h, w = labels.shape
+    n_along = 24
+    found = np.empty(n_along * 3, np.int64)
+    k = 0
+    for i in range(3):
+        off = -1.0 - i
+        for j in range(n_along):
+            t = j / (n_along - 1)
+            ui = min(max(int(np.rint(p0u + t * (p1u - p0u))), 0), w - 1)
+            vi = min(max(int(np.rint(p0v + t * (p1v - p0v) + off)), 0), h - 1)
+            lab = labels[vi, ui]
+            if ok[lab]:
+                found[k] = lab
+                k += 1
+    if k == 0:
+        return 0.0
+    found = np.sort(found[:k])
+    best, best_n, run = found[0], 0, 0
+    for i in range(k):  # the most frequent label, the smallest of equals
+        run = run + 1 if i > 0 and found[i] == found[i - 1] else 1
+        if run > best_n:
+            best, best_n = found[i], run
+    return float(areas[best])

@@ -672,18 +672,20 @@ class WaveLineDetector:
             geo = [(g[0], g[1], g[2], g[3], g[4] * (1.0 - 0.5 * d / tol))
                    for g, a, d in zip(geo, acc, dev) if a]
 
+        cand = [DetectedLine(u1=float(s.p0[0]), v1=float(s.p0[1]), u2=float(s.p1[0]), v2=float(s.p1[1]),
+                             rho=float(rho), theta=float(theta), score=float(np.clip(score, 0.0, 1.0)))
+                for s, rho, theta, rel, score in geo]
+        self._ranges(cand, camera, roll, pitch, att_std, dmap, heave)
         lines: list[DetectedLine] = []
-        for s, rho, theta, rel, score in geo:
-            ln = DetectedLine(u1=float(s.p0[0]), v1=float(s.p0[1]), u2=float(s.p1[0]), v2=float(s.p1[1]),
-                              rho=float(rho), theta=float(theta), score=float(np.clip(score, 0.0, 1.0)))
-            self._range(ln, s, camera, roll, pitch, att_std, dmap, heave)
+        for ln, (s, *_rest) in zip(cand, geo):
             if p.min_crest_length_m > 0 and math.isfinite(ln.range):
                 # the line's length on the sea plane at its own range: a few px near the camera
                 # are a few cm of water, not a crest
                 if s.length * ln.range / camera.fx < p.min_crest_length_m:
                     continue
             if labels is not None:
-                ln.occlusion_area = self._hole_area(s, labels, areas, ok)
+                ln.occlusion_area = line_segments.hole_area_behind(
+                    labels, areas, ok, float(s.p0[0]), float(s.p0[1]), float(s.p1[0]), float(s.p1[1]))
             lines.append(ln)
         # size classes relative to the recent hole sizes (this frame included)
         metric = [self._size_metric(ln) for ln in lines]
@@ -720,54 +722,43 @@ class WaveLineDetector:
             return ln.occlusion_area * (ln.range / 10.0) ** 2
         return ln.occlusion_area
 
-    @staticmethod
-    def _samples(s: _Segment, n: int, offsets) -> tuple[np.ndarray, np.ndarray]:
-        t = np.linspace(0.0, 1.0, n)
-        u = s.p0[0] + t * (s.p1[0] - s.p0[0])
-        v = s.p0[1] + t * (s.p1[1] - s.p0[1])
-        off = np.asarray(offsets, float)
-        return (np.repeat(u[None], off.size, 0)), v[None, :] + off[:, None]
-
-    def _hole_area(self, s: _Segment, labels, areas, ok) -> float:
-        h, w = labels.shape
-        u, v = self._samples(s, 24, [-1.0, -2.0, -3.0])  # just above the crest = behind it
-        ui = np.clip(np.round(u).astype(int), 0, w - 1)
-        vi = np.clip(np.round(v).astype(int), 0, h - 1)
-        lab = labels[vi, ui].ravel()
-        lab = lab[ok[lab]]
-        if lab.size == 0:
-            return 0.0
-        vals, counts = np.unique(lab, return_counts=True)
-        return float(areas[vals[int(np.argmax(counts))]])
-
-    def _range(self, ln: DetectedLine, s: _Segment, camera: CameraModel, roll: float, pitch: float,
-               att_std: float, dmap: np.ndarray | None, heave: float = 0.0) -> None:
+    def _ranges(self, lines: list[DetectedLine], camera: CameraModel, roll: float, pitch: float,
+                att_std: float, dmap: np.ndarray | None, heave: float = 0.0) -> None:
+        """Range, range_std, bearing and range_source of each line's midpoint (see the module
+        docstring), in place; all lines in one pass of the camera geometry."""
+        if not lines:
+            return
         p = self.params
-        um, vm = 0.5 * (ln.u1 + ln.u2), 0.5 * (ln.v1 + ln.v2)
-        rng_h, bearing, dep = sea_point(um, vm, camera, roll, pitch, heave)
-        ln.bearing = float(bearing)
+        ends = np.array([(ln.u1, ln.v1, ln.u2, ln.v2) for ln in lines])
+        um, vm = 0.5 * (ends[:, 0] + ends[:, 2]), 0.5 * (ends[:, 1] + ends[:, 3])
+        rng_h, bearing_h, dep = sea_point(um, vm, camera, roll, pitch, heave)
+        d_mid = np.full(len(lines), np.nan)
+        res_std = np.zeros(len(lines))
         if dmap is not None:
-            ok, d_mid, res_std = line_segments.disparity_at_line(
-                dmap, float(s.p0[0]), float(s.p0[1]), float(s.p1[0]), float(s.p1[1]),
-                float(p.disparity_band_px[0]), float(p.disparity_band_px[1]), int(p.disparity_min_samples))
-            if ok and d_mid > 0:
-                r, b = range_from_disparity(um, vm, d_mid, camera, roll, pitch)
-                # Z = fB/d -> sigma_Z = Z^2 sigma_d / (fB); sigma_d: matcher noise or the fit
-                # residual, whichever is larger (matcher errors are correlated along a line)
-                sig_d = max(p.disparity_std_px, res_std)
-                ln.range = float(r)
-                ln.range_std = float(r) ** 2 * sig_d / (camera.disparity_focal * camera.baseline)
-                ln.bearing = float(b)
+            for i, (u1, v1, u2, v2) in enumerate(ends):
+                ok, d_i, r_i = line_segments.disparity_at_line(
+                    dmap, u1, v1, u2, v2, float(p.disparity_band_px[0]), float(p.disparity_band_px[1]),
+                    int(p.disparity_min_samples))
+                if ok and d_i > 0:
+                    d_mid[i], res_std[i] = d_i, r_i
+        rng_d, bearing_d = range_from_disparity(um, vm, d_mid, camera, roll, pitch)
+        # Z = fB/d -> sigma_Z = Z^2 sigma_d / (fB); sigma_d: matcher noise or the fit residual,
+        # whichever is larger (matcher errors are correlated along a line)
+        std_d = rng_d ** 2 * np.maximum(p.disparity_std_px, res_std) / (camera.disparity_focal * camera.baseline)
+        # range = h / tan(delta): dR/ddelta = -h / sin^2(delta); dR/dh = R / h
+        h = camera.camera_height + heave
+        sig_delta = math.hypot(math.atan(p.line_std_px / camera.fy), att_std)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            std_h = np.hypot(h / np.sin(dep) ** 2 * sig_delta, rng_h / h * p.height_std_m)
+        for i, ln in enumerate(lines):
+            if np.isfinite(d_mid[i]):
+                ln.range, ln.range_std, ln.bearing = float(rng_d[i]), float(std_d[i]), float(bearing_d[i])
                 ln.range_source = RANGE_FROM_DISPARITY
-                return
-        if math.isfinite(float(rng_h)) and dep > 0:
-            ln.range = float(rng_h)
-            # range = h / tan(delta): dR/ddelta = -h / sin^2(delta); dR/dh = R / h
-            sig_delta = math.hypot(math.atan(p.line_std_px / camera.fy), att_std)
-            sd = (camera.camera_height + heave) / math.sin(float(dep)) ** 2 * sig_delta
-            sh = ln.range / (camera.camera_height + heave) * p.height_std_m
-            ln.range_std = float(math.hypot(sd, sh))
-            ln.range_source = RANGE_FROM_HORIZON
+            else:
+                ln.bearing = float(bearing_h[i])
+                if math.isfinite(float(rng_h[i])) and dep[i] > 0:
+                    ln.range, ln.range_std = float(rng_h[i]), float(std_h[i])
+                    ln.range_source = RANGE_FROM_HORIZON
 
 
 # --------------------------------------------------------------------------- synthetic scene + benchmark

@@ -149,3 +149,29 @@ def test_hole_area_behind_is_the_hole_most_of_the_line_hides():
     assert ls.hole_area_behind(labels, areas, ok, 10.0, 40.0, 89.0, 40.0) == 200.0
     # nothing behind a line lower down
     assert ls.hole_area_behind(labels, areas, ok, 10.0, 50.0, 89.0, 50.0) == 0.0
+
+
+def test_disparity_at_line_from_a_single_valid_row_is_not_extrapolated():
+    # only the row 2 px below the line is valid (the others masked): its disparity, with no
+    # slope along v (a least-squares minimum-norm solution put 0.69 px here for 4.3 px samples)
+    d = np.full((200, 300), np.nan, np.float32)
+    d[150] = 4.3 + 0.001 * np.arange(300)
+    ok, d_mid, res_std = ls.disparity_at_line(d, 50.0, 148.0, 250.0, 148.0, 2.0, 6.0, 5)
+    assert ok
+    assert abs(d_mid - (4.3 + 0.001 * 150)) < 1e-4
+    assert res_std < 1e-4
+
+
+def test_affine_fit_matches_least_squares():
+    rng = np.random.default_rng(0)
+    for _ in range(100):
+        k = int(rng.integers(6, 48))
+        a = np.ones((k, 3))
+        a[:, 1] = rng.integers(-100, 100, k) + 0.3
+        a[:, 2] = rng.integers(-3, 4, k) + 0.5
+        y = rng.normal(5.0, 1.0, k)
+        use = rng.random(k) > 0.2
+        if use.sum() < 4 or np.ptp(a[use, 2]) == 0:
+            continue
+        ref = np.linalg.lstsq(a[use], y[use], rcond=None)[0]
+        assert np.allclose(ls._affine_fit(a, y, use), ref, rtol=1e-9, atol=1e-9)

@@ -369,6 +369,52 @@ def disparity_edges(d, valid, labels, ok, below, jump_min, jump_rel):
 
 
 @njit_cached
+def _affine_fit(a, y, use):
+    """Least-squares coefficients of y ~ a (k x 3, first column 1) over the rows where use is
+    True, by a Cholesky factorisation of the normal equations.  A coefficient the rows cannot fix
+    (its column is constant, or a combination of the earlier ones, over those rows) is 0: no
+    extrapolation along a direction the samples do not span."""
+    m = np.zeros((3, 3))
+    r = np.zeros(3)
+    for k in range(y.size):
+        if use[k]:
+            for i in range(3):
+                r[i] += a[k, i] * y[k]
+                for j in range(3):
+                    m[i, j] += a[k, i] * a[k, j]
+    chol = np.zeros((3, 3))
+    kept = np.zeros(3, np.bool_)
+    for j in range(3):
+        rest = m[j, j]
+        for q in range(j):
+            rest -= chol[j, q] ** 2
+        if not (m[j, j] > 0 and rest > 1e-9 * m[j, j]):
+            continue  # chol's column j stays 0
+        kept[j] = True
+        chol[j, j] = math.sqrt(rest)
+        for i in range(j + 1, 3):
+            acc = m[i, j]
+            for q in range(j):
+                acc -= chol[i, q] * chol[j, q]
+            chol[i, j] = acc / chol[j, j]
+    z = np.zeros(3)
+    for i in range(3):  # chol z = r
+        if kept[i]:
+            acc = r[i]
+            for q in range(i):
+                acc -= chol[i, q] * z[q]
+            z[i] = acc / chol[i, i]
+    x = np.zeros(3)
+    for i in range(2, -1, -1):  # chol^T x = z
+        if kept[i]:
+            acc = z[i]
+            for q in range(i + 1, 3):
+                acc -= chol[q, i] * x[q]
+            x[i] = acc / chol[i, i]
+    return x
+
+
+@njit_cached
 def disparity_at_line(dmap, p0u, p0v, p1u, p1v, off0, off1, min_samples):
     """Disparity (px) of the line p0-p1 at its midpoint, from the valid disparity sampled
     off0..off1 px below it (16 x 3 samples): an affine fit d = a + b (u - um) + c (v - vm) (a
@@ -394,14 +440,15 @@ def disparity_at_line(dmap, p0u, p0v, p1u, p1v, off0, off1, min_samples):
     if k < min_samples:
         return False, 0.0, 0.0
     a, y = a[:k], y[:k]
-    coef = np.linalg.lstsq(a, y)[0]
-    res = y - a @ coef
-    mad = 1.4826 * np.median(np.abs(res))
-    inl = np.abs(res) <= max(3.0 * mad, 1e-6)
+    use = np.ones(k, np.bool_)
+    coef = _affine_fit(a, y, use)
+    res = np.abs(y - a @ coef)
+    mad = 1.4826 * np.median(res)
+    inl = res <= max(3.0 * mad, 1e-6)
     if inl.sum() >= min_samples:
-        ai, yi = a[inl], y[inl]
-        coef = np.linalg.lstsq(ai, yi)[0]
-        res = yi - ai @ coef
+        use = inl
+        coef = _affine_fit(a, y, use)
+    res = (y - a @ coef)[use]
     return True, coef[0], np.std(res) if res.size > 2 else 0.0
 
 

@@ -784,6 +784,22 @@ def synthetic_sea_disparity(width: int = 640, height: int = 360, v_horizon: floa
     return d
 
 
+def warm_up(params: WaveLineParams | None = None) -> float:
+    """Compile (or load from numba's on-disk cache) the detector's kernels by running it on a
+    synthetic frame with these parameters, in both Hough modes; returns the time taken (s).
+    About 20 s on the 2-core machine when nothing is cached, under 1 s when it is."""
+    t0 = time.perf_counter()
+    cam = CameraModel(fx=500.0, fy=500.0, cx=320.0, cy=180.0, baseline=0.12, camera_height=1.0)
+    d = synthetic_sea_disparity()
+    confidence = np.where(np.isfinite(d), 1.0, 0.0).astype(np.float32)
+    base = replace(params or WaveLineParams(), source="disparity")
+    for mode in ("probabilistic", "standard"):
+        det = WaveLineDetector(replace(base, hough_mode=mode))
+        det.detect(d, confidence, camera=cam, horizon=(0.0, 180.0))
+        det.detect(d, camera=cam)
+    return time.perf_counter() - t0
+
+
 def benchmark(width: int = 640, height: int = 360, n_frames: int = 30) -> dict:
     """Per-frame time (ms, median and mean) of the detector and of the tracker on a synthetic
     sea-plane disparity map with three crest holes (level camera at 1 m, 640x360 default)."""

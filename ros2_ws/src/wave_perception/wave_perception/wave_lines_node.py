@@ -30,7 +30,7 @@ from wave_perception.motion_reference import MotionReference
 from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, stamp_ns
 from wave_perception.stamp_sync import StampSynchronizer
 from wave_perception.stereo import StereoGeometry
-from wave_perception.wave_lines import CameraModel, WaveLineDetector, WaveLineParams
+from wave_perception.wave_lines import CameraModel, WaveLineDetector, WaveLineParams, warm_up
 
 #: WaveLineParams fields that are tuples (not ROS parameter types); their defaults stand
 _TUPLE_FIELDS = ('size_quantiles', 'disparity_band_px')
@@ -72,6 +72,10 @@ class WaveLinesNode(Node):
               'rad, camera body pitch in the IMU body (positive = camera looks down)'),
             int(d('camera_imu_time_offset', 0.0, 's, IMU clock minus camera clock') * 1e9))
         self.detector = WaveLineDetector(self.params)
+        # compile (or load) the numba kernels now, not on the first frame: ~20 s uncached
+        warm_s = warm_up(self.params)
+        self.get_logger().info(f'wave-line kernels ready in {warm_s:.1f} s'
+                               + (' (compiled; cached for the next start)' if warm_s > 3.0 else ''))
         self.drops = InputDrops(self)
         self.sync = StampSynchronizer(tolerance_ns=0, queue_size=5)
         self.infos: dict[str, CameraInfo | None] = {'left': None, 'right': None}

@@ -167,6 +167,21 @@ def test_track_scores_tti_error_at_known_truth():
     assert s["closing_speed_positive_fraction"] == 1.0
 
 
+def test_tti_coverage_counts_the_arriving_waves_no_track_reports():
+    sc = TrackScores(EvalParams())
+    # 2 s bin: two scored waves, one tracked; a small wave (5 cm) and a wave that never arrives
+    # are not counted; 1 s bin: one wave, tracked by an unconfirmed track only (not covered)
+    sc.add([Track(3, True, 10.0, 0.0, 5.0, 2.0)],
+           [Wave(1, 10.0, 5.0, 2.0, 0.3), Wave(2, 9.0, 4.5, 2.1, 0.4), Wave(3, 10.5, 5.0, 1.9, 0.05),
+            Wave(4, 30.0, 5.0, math.nan, 0.5)])
+    sc.add([Track(5, False, 5.0, 0.0, 5.0, 1.0)], [Wave(5, 5.0, 5.0, 1.0, 0.3)])
+    s = sc.summary()
+    assert s["tti_coverage"]["2"] == pytest.approx(0.5)
+    assert s["n_tti_truth_samples"] == {"1": 1, "2": 2, "3": 0, "5": 0, "10": 0}
+    assert s["tti_coverage"]["1"] == 0.0
+    assert s["tti_coverage"]["5"] is None
+
+
 def test_constant_velocity_floor_from_truth_alone():
     from types import SimpleNamespace as W
     # a crest 25 m ahead closing at 5 m/s now, but it slows down and arrives in 5.2 s: range /

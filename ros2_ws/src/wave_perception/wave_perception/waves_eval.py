@@ -43,6 +43,9 @@ Definitions (images: rectified left image, px, u right, v down):
   |TTI_track - TTI_truth| is binned at TTI_truth = 1, 2, 3, 5, 10 s (+-0.25 s); median and 90th
   percentile per bin, null where the scene has no such samples.  TTI_truth is the simulator's
   arrival time minus now (the crest's real future, not range / speed now).
+* Coverage (``tti_coverage``): per TTI bin, the share of arriving truth waves at least
+  ``min_height_m`` high (one sample per wave and frame) that a confirmed track is associated with;
+  the TTI errors above are measured on the covered ones only.
 * Constant-velocity floor (``tti_cv_floor``): the same bins for the truth alone, |truth range /
   truth closing speed now - TTI_truth| over every arriving truth wave of every scored frame.  A
   crest speeds up and slows down in its group, so even a tracker that knew the range and speed
@@ -144,6 +147,7 @@ class Wave:
     range: float  # m
     closing_speed: float  # m/s
     time_to_impact: float  # s, NaN if it never arrives
+    height: float = math.inf  # m, trough to crest (inf: unknown, always scored)
 
 
 # --------------------------------------------------------------------------- line matching
@@ -376,6 +380,8 @@ class TrackScores:
     speed_pairs: list = field(default_factory=list)  # (track, truth) closing speeds, m/s
     range_pairs: list = field(default_factory=list)  # (track along-heading range, truth range), m
     sequences: dict = field(default_factory=dict)  # truth wave id -> [track id, ...]
+    cover_truth: list = field(default_factory=list)  # s, TTI of each arriving scored truth wave sample
+    cover_hit: list = field(default_factory=list)  # 1 if a confirmed track was associated with it
 
     def add(self, tracks: Sequence[Track], waves: Sequence[Wave]) -> None:
         """Score one frame's tracks against the truth waves of the same stamp (call in time order)."""
@@ -383,7 +389,13 @@ class TrackScores:
         conf = [t for t in tracks if t.confirmed]
         self.n_confirmed += len(conf)
         self.confirmed_ids.update(t.id for t in conf)
-        for t, w in associate(tracks, waves, self.params):
+        pairs = associate(tracks, waves, self.params)
+        tracked = {id(w) for _, w in pairs}
+        for w in waves:
+            if math.isfinite(w.time_to_impact) and w.height >= self.params.min_height_m:
+                self.cover_truth.append(w.time_to_impact)
+                self.cover_hit.append(1.0 if id(w) in tracked else 0.0)
+        for t, w in pairs:
             self.n_associated += 1
             self.sequences.setdefault(w.id, []).append(t.id)
             self.speed_pairs.append((t.closing_speed, w.closing_speed))
@@ -408,6 +420,8 @@ class TrackScores:
                         half_width=self.params.tti_half_width_s)
         kbins = tti_bins(self.kin_truth, [e if math.isfinite(e) else 1e6 for e in self.kin_err],
                          half_width=self.params.tti_half_width_s)
+        cover_t, cover_h = np.asarray(self.cover_truth, float), np.asarray(self.cover_hit, float)
+        in_bin = {f"{c:g}": np.abs(cover_t - c) <= self.params.tti_half_width_s for c in TTI_CENTRES}
         sp = np.asarray(self.speed_pairs, float).reshape(-1, 2)
         rp = np.asarray(self.range_pairs, float).reshape(-1, 2)
         approaching = sp[:, 1] > 0 if sp.size else np.zeros(0, bool)
@@ -419,6 +433,10 @@ class TrackScores:
             "tti_kinematic_abs_error_median_s": {k: kbins[k][0] for k in TTI_KEYS},
             "tti_kinematic_abs_error_p90_s": {k: kbins[k][1] for k in TTI_KEYS},
             "n_tti_kinematic_samples": {k: kbins[k][2] for k in TTI_KEYS},
+            # share of the arriving truth waves (at least min_height_m high) in each TTI bin that a
+            # confirmed track reports: the medians above say nothing about the waves not tracked
+            "tti_coverage": {k: float(cover_h[in_bin[k]].mean()) if in_bin[k].any() else None for k in TTI_KEYS},
+            "n_tti_truth_samples": {k: int(in_bin[k].sum()) for k in TTI_KEYS},
             "id_switches": count_id_switches(self.sequences),
             # how honest the reported TTI std is: fraction of arrival-time samples within 3 sigma
             "tti_within_3_sigma_fraction": (float(np.mean(np.asarray(self.tti_z) <= 3.0))
@@ -642,7 +660,8 @@ def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None =
         trk = [Track(int(t.id), bool(t.confirmed), float(t.range), float(t.bearing), float(t.closing_speed),
                      float(t.time_to_impact), float(t.time_to_impact_std)) for t in msg.tracks]
         wav = [Wave(int(w.id), float(w.range), float(w.closing_speed),
-                    float(w.time_to_impact) if w.arrives else math.nan) for w in truth[stamp].waves]
+                    float(w.time_to_impact) if w.arrives else math.nan, float(w.height))
+               for w in truth[stamp].waves]
         tracks.add(trk, wav)
 
     line_sum = recorded.summary()
@@ -661,6 +680,7 @@ def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None =
         "n_truth_crests": line_sum["n_truth_crests"],
         "n_detections": line_sum["n_detections"],
         "n_tti_samples": trk_sum["n_tti_samples"],
+        "tti_coverage": trk_sum["tti_coverage"],
         "lines": line_sum,
         "tracks": trk_sum,
         "max_range_m": params.max_range_m,
@@ -755,11 +775,12 @@ def print_table(out: dict) -> None:
         print(f"  WARNING: repeated stamps {bad} (kept the first): another graph on this ROS domain?")
     tr = out["tracks"]
     print("time to impact, |TTI_track - TTI_truth| (s), confirmed tracks associated by range")
-    print(f"  {'TTI truth':<10}{'n':>6}{'median':>9}{'p90':>9}   kinematic truth (range/speed now):"
+    print(f"  {'TTI truth':<10}{'n':>6}{'median':>9}{'p90':>9}{'covered':>9}   kinematic truth (range/speed now):"
           f"{'n':>6}{'median':>9}{'p90':>9}")
     for k in TTI_KEYS:
         print(f"  {k + ' s':<10}{out['n_tti_samples'][k]:>6}{_fmt(out['tti_abs_error_median_s'][k], '.2f'):>9}"
-              f"{_fmt(out['tti_abs_error_p90_s'][k], '.2f'):>9}{'':>35}{tr['n_tti_kinematic_samples'][k]:>6}"
+              f"{_fmt(out['tti_abs_error_p90_s'][k], '.2f'):>9}{_fmt(tr['tti_coverage'][k], '.2f'):>9}"
+              f"{'':>35}{tr['n_tti_kinematic_samples'][k]:>6}"
               f"{_fmt(tr['tti_kinematic_abs_error_median_s'][k], '.2f'):>9}"
               f"{_fmt(tr['tti_kinematic_abs_error_p90_s'][k], '.2f'):>9}")
     fl = tr.get("tti_cv_floor")

@@ -300,10 +300,10 @@ class WaveLineParams:
     merge_gap_px: float = 40.0  # along-line gap between the segments
     max_lines: int = 30
     max_range_m: float = 0.0  # m, with a horizon: water farther than this on the sea plane is not searched; 0 = all
-    #   (a speed option: 30 m on the bags/sea frames, 27.6 -> 21.2 ms per frame before the fit was
-    #   compiled; off by default,
-    #   since on three 30 s scenes the lines were the same but the median TTI error at 2 s moved
-    #   from 0.18 to 0.40 s, within what small changes do to it on 90 s of scenes)
+    #   (a speed option, off by default: 30 m took a 30 s scene's frames from 27.6 to 21.2 ms per
+    #   frame with the numpy segment stages, but only from 8.4 to 7.4 ms with the compiled ones;
+    #   on three 30 s scenes the lines within 30 m were the same but the median TTI error at 2 s
+    #   moved from 0.18 to 0.40 s, within what small changes do to it on 90 s of scenes)
     min_crest_length_m: float = 3.0  # m, shortest line on the sea plane (px length x range / fx); 0 = off
     #   (about 1/5 of the dominant wavelength, 14 m at Tp 3 s)
     # --- horizon

@@ -235,7 +235,7 @@ def _merge(pts, rows, idxs, max_gap, min_length, merge_theta, merge_rho, merge_g
     bridged: crests are partly hidden by nearer ones."""
     uids = [k for k in range(len(rows))]  # a segment's id: a refused pair stays refused
     next_uid = len(rows)
-    refused = {(-1, -1)}
+    refused = {(-1, -1)}  # (kept id, candidate id) whose refit was refused; seeded to type the set
     rows, idxs, uids = _by_length(rows, idxs, uids)
     gap = max(merge_gap, max_gap)
     changed = True
@@ -289,6 +289,7 @@ def _grow(pts, rows, idxs, band, max_gap, min_length):
 
 @njit_cached
 def _stack(rows):
+    """The segment rows as one (M x SEG_FIELDS) array."""
     out = np.empty((len(rows), SEG_FIELDS))
     for i in range(len(rows)):
         out[i] = rows[i]
@@ -297,6 +298,7 @@ def _stack(rows):
 
 @njit_cached
 def _merge_grow_merge(pts, rows, idxs, band, max_gap, min_length, merge_theta, merge_rho, merge_gap):
+    """Merge, grow, merge again (grown segments may now overlap); the rows, longest first."""
     rows, idxs = _merge(pts, rows, idxs, max_gap, min_length, merge_theta, merge_rho, merge_gap)
     rows, idxs = _grow(pts, rows, idxs, band, max_gap, min_length)
     rows, idxs = _merge(pts, rows, idxs, max_gap, min_length, merge_theta, merge_rho, merge_gap)

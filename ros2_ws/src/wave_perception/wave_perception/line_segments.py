@@ -50,21 +50,23 @@ def _tls_core(q, sel, m):
 
 @njit_cached
 def _sorted_positions(t):
-    """np.sort(t) for positions along a line (px): pixels spread along it a few per px, so a
-    bucket pass (1 px buckets) and an insertion sort inside the buckets beat a comparison sort."""
+    """np.sort(t) (float64) for positions along a line (px): pixels spread along it a few per
+    px, so one bucket pass (1 px buckets, wider for sparse points) and an insertion sort inside
+    the buckets beat a comparison sort (and compile much faster than np.sort)."""
     n = t.size
+    out = np.empty(n)
+    if n == 0:
+        return out
     lo, hi = t.min(), t.max()
-    n_buckets = int(hi - lo) + 1
-    if n_buckets > 4 * n + 64:  # sparse points: not worth buckets
-        return np.sort(t)
+    width = max(1.0, (hi - lo) / (2.0 * n))
+    n_buckets = int((hi - lo) / width) + 1
     start = np.zeros(n_buckets + 1, np.int64)
     for i in range(n):
-        start[int(t[i] - lo) + 1] += 1
+        start[int((t[i] - lo) / width) + 1] += 1
     for b in range(n_buckets):
         start[b + 1] += start[b]
-    out = np.empty(n)
     for i in range(n):
-        b = int(t[i] - lo)
+        b = int((t[i] - lo) / width)
         out[start[b]] = t[i]
         start[b] += 1
     for i in range(1, n):  # only values within one bucket are out of order
@@ -221,10 +223,14 @@ def _mergeable(m, s, merge_theta, merge_rho, merge_gap):
 def _by_length(rows, idxs, uids):
     """Segments sorted by decreasing length, ties in their current order."""
     n = len(rows)
-    lengths = np.empty(n)
-    for i in range(n):
-        lengths[i] = -rows[i][LENGTH]
-    order = np.argsort(lengths, kind="mergesort")
+    order = np.arange(n)
+    for i in range(1, n):  # insertion sort: stable, and n is a few tens
+        k = order[i]
+        j = i - 1
+        while j >= 0 and rows[order[j]][LENGTH] < rows[k][LENGTH]:
+            order[j + 1] = order[j]
+            j -= 1
+        order[j + 1] = k
     return [rows[i] for i in order], [idxs[i] for i in order], [uids[i] for i in order]
 
 
@@ -417,6 +423,24 @@ def _affine_fit(a, y, use):
 
 
 @njit_cached
+def _residuals(a, y, coef):
+    """y - a @ coef for a (k x 3) (a loop: numba's matrix product needs BLAS bindings that take
+    seconds to compile)."""
+    out = np.empty(y.size)
+    for k in range(y.size):
+        out[k] = y[k] - (a[k, 0] * coef[0] + a[k, 1] * coef[1] + a[k, 2] * coef[2])
+    return out
+
+
+@njit_cached
+def _median(x):
+    """np.median of a non-empty float64 array."""
+    xs = _sorted_positions(x)
+    n = xs.size
+    return 0.5 * (xs[(n - 1) // 2] + xs[n // 2])
+
+
+@njit_cached
 def disparity_at_line(dmap, p0u, p0v, p1u, p1v, off0, off1, min_samples):
     """Disparity (px) of the line p0-p1 at its midpoint, from the valid disparity sampled
     off0..off1 px below it (16 x 3 samples): an affine fit d = a + b (u - um) + c (v - vm) (a
@@ -444,13 +468,13 @@ def disparity_at_line(dmap, p0u, p0v, p1u, p1v, off0, off1, min_samples):
     a, y = a[:k], y[:k]
     use = np.ones(k, np.bool_)
     coef = _affine_fit(a, y, use)
-    res = np.abs(y - a @ coef)
-    mad = 1.4826 * np.median(res)
+    res = np.abs(_residuals(a, y, coef))
+    mad = 1.4826 * _median(res)
     inl = res <= max(3.0 * mad, 1e-6)
     if inl.sum() >= min_samples:
         use = inl
         coef = _affine_fit(a, y, use)
-    res = (y - a @ coef)[use]
+    res = _residuals(a, y, coef)[use]
     return True, coef[0], np.std(res) if res.size > 2 else 0.0
 
 
@@ -474,7 +498,7 @@ def hole_area_behind(labels, areas, ok, p0u, p0v, p1u, p1v):
                 k += 1
     if k == 0:
         return 0.0
-    found = np.sort(found[:k])
+    found = np.sort(found[:k])  # (integers: np.sort of int64 compiles quickly)
     best, best_n, run = found[0], 0, 0
     for i in range(k):  # the most frequent label, the smallest of equals
         run = run + 1 if i > 0 and found[i] == found[i - 1] else 1

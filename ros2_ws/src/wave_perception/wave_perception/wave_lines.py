@@ -787,7 +787,7 @@ def synthetic_sea_disparity(width: int = 640, height: int = 360, v_horizon: floa
 def warm_up(params: WaveLineParams | None = None) -> float:
     """Compile (or load from numba's on-disk cache) the detector's kernels by running it on a
     synthetic frame with these parameters, in both Hough modes; returns the time taken (s).
-    About 20 s on the 2-core machine when nothing is cached, under 1 s when it is."""
+    About 15 s on the 2-core machine when nothing is cached, under 1 s when it is."""
     t0 = time.perf_counter()
     cam = CameraModel(fx=500.0, fy=500.0, cx=320.0, cy=180.0, baseline=0.12, camera_height=1.0)
     d = synthetic_sea_disparity()

@@ -72,7 +72,7 @@ class WaveLinesNode(Node):
               'rad, camera body pitch in the IMU body (positive = camera looks down)'),
             int(d('camera_imu_time_offset', 0.0, 's, IMU clock minus camera clock') * 1e9))
         self.detector = WaveLineDetector(self.params)
-        # compile (or load) the numba kernels now, not on the first frame: ~20 s uncached
+        # compile (or load) the numba kernels now, not on the first frame: ~15 s uncached
         warm_s = warm_up(self.params)
         self.get_logger().info(f'wave-line kernels ready in {warm_s:.1f} s'
                                + (' (compiled; cached for the next start)' if warm_s > 3.0 else ''))

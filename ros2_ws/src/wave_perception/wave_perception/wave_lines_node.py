@@ -25,6 +25,7 @@ from sensor_msgs.msg import CameraInfo, Image, Imu
 from stereo_msgs.msg import DisparityImage
 from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, WaveLine, WaveLineArray
 
+from wave_perception import jit
 from wave_perception.image_msgs import image_to_array, to_gray
 from wave_perception.motion_reference import MotionReference
 from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, stamp_ns
@@ -74,8 +75,12 @@ class WaveLinesNode(Node):
         self.detector = WaveLineDetector(self.params)
         # compile (or load) the numba kernels now, not on the first frame: ~15 s uncached
         warm_s = warm_up(self.params)
-        self.get_logger().info(f'wave-line kernels ready in {warm_s:.1f} s'
-                               + (' (compiled; cached for the next start)' if warm_s > 3.0 else ''))
+        note = ''
+        if not jit.cache_available:
+            note = ' (no writable numba cache: compiled at every start; set NUMBA_CACHE_DIR)'
+        elif warm_s > 3.0:
+            note = ' (compiled; cached for the next start)'
+        self.get_logger().info(f'wave-line kernels ready in {warm_s:.1f} s{note}')
         self.drops = InputDrops(self)
         self.sync = StampSynchronizer(tolerance_ns=0, queue_size=5)
         self.infos: dict[str, CameraInfo | None] = {'left': None, 'right': None}

@@ -77,11 +77,17 @@ def test_short_hough_segment_grows_over_its_edge_run():
 
 def test_standard_hough_lines_take_unused_pixels_once():
     pts = _points((0, 300, 40, 0.0))
-    # the same line twice (as two accumulator peaks): the second finds its pixels used
+    # the same line twice (as two accumulator peaks): the second finds its pixels used; merging
+    # is off (no perpendicular offset is <= -1 px), so only the used-pixel rule leaves one row
     raw = np.array([(40.0, math.pi / 2), (40.5, math.pi / 2)])
-    rows = ls.segments_from_standard(pts, raw, 0.0, *MERGE.values())
+    no_merge = {**MERGE, "merge_rho": -1.0}
+    rows = ls.segments_from_standard(pts, raw, 0.0, *no_merge.values())
     assert rows.shape[0] == 1
     assert rows[0, ls.P0U] == 0.0 and rows[0, ls.P1U] == 299.0
+    # two different lines both get their pixels
+    pts2 = _points((0, 300, 40, 0.0), (0, 300, 80, 0.0))
+    raw2 = np.array([(40.0, math.pi / 2), (80.0, math.pi / 2)])
+    assert ls.segments_from_standard(pts2, raw2, 0.0, *no_merge.values()).shape[0] == 2
 
 
 def test_union_of_sorted_indices():
@@ -149,6 +155,20 @@ def test_hole_area_behind_is_the_hole_most_of_the_line_hides():
     assert ls.hole_area_behind(labels, areas, ok, 10.0, 40.0, 89.0, 40.0) == 200.0
     # nothing behind a line lower down
     assert ls.hole_area_behind(labels, areas, ok, 10.0, 50.0, 89.0, 50.0) == 0.0
+
+
+def test_disparity_at_line_on_a_slightly_sloped_line_over_one_valid_row():
+    # one valid row; the line slopes by 1.5 px over its length, so the sampled rows differ only
+    # by rounding: no slope along v may be fitted from them
+    # (fitting one from the rounding moved the answer by up to 0.19 px on these 8 noise draws;
+    # without a v slope it stays within 0.022 px)
+    for seed in range(8):
+        d = np.full((200, 300), np.nan, np.float32)
+        d[150:152] = 4.3
+        d[150:152] += np.random.default_rng(seed).normal(0.0, 0.05, (2, 300)).astype(np.float32)
+        ok, d_mid, _ = ls.disparity_at_line(d, 50.0, 148.0, 250.0, 149.4, 2.0, 6.0, 5)
+        assert ok
+        assert abs(d_mid - 4.3) < 0.04
 
 
 def test_disparity_at_line_from_a_single_valid_row_is_not_extrapolated():

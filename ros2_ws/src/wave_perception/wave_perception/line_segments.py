@@ -50,7 +50,7 @@ def _tls_core(q, sel, m):
 
 @njit_cached
 def _sorted_positions(t):
-    """np.sort(t) (float64) for positions along a line (px): pixels spread along it a few per
+    """np.sort(t) for finite float64 positions along a line (px): pixels spread along it a few per
     px, so one bucket pass (1 px buckets, wider for sparse points) and an insertion sort inside
     the buckets beat a comparison sort (and compile much faster than np.sort)."""
     n = t.size
@@ -371,7 +371,7 @@ def disparity_edges(d, valid, labels, ok, below, jump_min, jump_rel):
             if not valid[v - 1, u]:
                 edges[v, u] = ok[labels[v - 1, u]]
             elif jump_min > 0:
-                step = d[v, u] - d[v - 1, u]  # float32, as the map
+                step = d[v, u] - d[v - 1, u]  # a float32 difference (the map's type), compared in float64
                 edges[v, u] = step > jump_min and step > jump_rel * d[v, u]
     return edges
 
@@ -380,8 +380,8 @@ def disparity_edges(d, valid, labels, ok, below, jump_min, jump_rel):
 def _affine_fit(a, y, use):
     """Least-squares coefficients of y ~ a (k x 3, first column 1) over the rows where use is
     True, by a Cholesky factorisation of the normal equations.  A coefficient the rows cannot fix
-    (its column is constant, or a combination of the earlier ones, over those rows) is 0: no
-    extrapolation along a direction the samples do not span."""
+    (its column, beyond what the earlier columns explain, spreads by less than 0.5 px rms over
+    those rows) is 0: no extrapolation along a direction the samples do not span."""
     m = np.zeros((3, 3))
     r = np.zeros(3)
     for k in range(y.size):
@@ -396,7 +396,9 @@ def _affine_fit(a, y, use):
         rest = m[j, j]
         for q in range(j):
             rest -= chol[j, q] ** 2
-        if not (m[j, j] > 0 and rest > 1e-9 * m[j, j]):
+        # column 0 (ones) needs a sample; the others a spread of >= 0.5 px (rms) beyond what the
+        # earlier columns explain (one sampled row is not enough to fit a slope along v)
+        if not (m[j, j] > 0 and (j == 0 or rest > 0.25 * m[0, 0])):
             continue  # chol's column j stays 0
         kept[j] = True
         chol[j, j] = math.sqrt(rest)

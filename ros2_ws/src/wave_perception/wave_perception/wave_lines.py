@@ -336,7 +336,7 @@ class WaveLineParams:
             raise ValueError(f"params: hough_mode must be 'standard' or 'probabilistic', got {self.hough_mode!r}")
         if self.size_metric not in ("area", "area_range2"):
             raise ValueError(f"params: size_metric must be 'area' or 'area_range2', got {self.size_metric!r}")
-        for name in ("rho_res", "theta_res_deg", "min_length", "fit_band_px", "direction_tol_deg",
+        for name in ("rho_res", "theta_res_deg", "min_length", "max_gap", "fit_band_px", "direction_tol_deg",
                      "score_full_length_px", "merge_theta_deg"):
             if not getattr(self, name) > 0:
                 raise ValueError(f"params: {name} must be > 0, got {getattr(self, name)}")
@@ -351,6 +351,11 @@ class WaveLineParams:
             raise ValueError(f"params: max_range_m must be >= 0 (0 = no limit), got {self.max_range_m}")
         if not self.min_crest_length_m >= 0:
             raise ValueError(f"params: min_crest_length_m must be >= 0, got {self.min_crest_length_m}")
+        if not (self.merge_rho_px >= 0 and self.merge_gap_px >= 0):
+            raise ValueError(f"params: merge_rho_px and merge_gap_px must be >= 0, got "
+                             f"{self.merge_rho_px}, {self.merge_gap_px}")
+        if self.disparity_min_samples < 3:
+            raise ValueError(f"params: disparity_min_samples must be >= 3 (an affine fit), got {self.disparity_min_samples}")
         b0, b1 = self.disparity_band_px
         if not 0 <= b0 <= b1:
             raise ValueError(f"params: disparity_band_px must satisfy 0 <= lo <= hi, got {self.disparity_band_px}")
@@ -797,6 +802,10 @@ def warm_up(params: WaveLineParams | None = None) -> float:
         det = WaveLineDetector(replace(base, hough_mode=mode))
         det.detect(d, confidence, camera=cam, horizon=(0.0, 180.0))
         det.detect(d, camera=cam)
+    # the per-line kernels run only for lines that survive: these parameters may leave none
+    line_segments.disparity_at_line(d, 40.0, 219.5, 500.0, 219.5, 2.0, 6.0, 5)
+    labels = np.zeros(d.shape, np.int32)
+    line_segments.hole_area_behind(labels, np.zeros(1), np.zeros(1, bool), 40.0, 219.5, 500.0, 219.5)
     return time.perf_counter() - t0
 
 

@@ -44,8 +44,8 @@ Definitions (images: rectified left image, px, u right, v down):
   percentile per bin, null where the scene has no such samples.  TTI_truth is the simulator's
   arrival time minus now (the crest's real future, not range / speed now).
 * Coverage (``tti_coverage``): per TTI bin, the share of arriving truth waves at least
-  ``min_height_m`` high (one sample per wave and frame) that a confirmed track is associated with;
-  the TTI errors above are measured on the covered ones only.
+  ``min_height_m`` high (one sample per wave and frame) that a confirmed track is associated with.
+  The TTI errors above come only from waves a confirmed track is associated with (of any height).
 * Constant-velocity floor (``tti_cv_floor``): the same bins for the truth alone, |truth range /
   truth closing speed now - TTI_truth| over every arriving truth wave of every scored frame.  A
   crest speeds up and slows down in its group, so even a tracker that knew the range and speed

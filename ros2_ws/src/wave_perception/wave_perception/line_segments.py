@@ -304,7 +304,10 @@ def _stack(rows):
 
 @njit_cached
 def _merge_grow_merge(pts, rows, idxs, band, max_gap, min_length, merge_theta, merge_rho, merge_gap):
-    """Merge, grow, merge again (grown segments may now overlap); the rows, longest first."""
+    """Merge, grow, merge again (grown segments may now overlap); the rows, longest first
+    (none for no segments)."""
+    if len(rows) == 0:
+        return np.zeros((0, SEG_FIELDS))
     rows, idxs = _merge(pts, rows, idxs, max_gap, min_length, merge_theta, merge_rho, merge_gap)
     rows, idxs = _grow(pts, rows, idxs, band, max_gap, min_length)
     rows, idxs = _merge(pts, rows, idxs, max_gap, min_length, merge_theta, merge_rho, merge_gap)
@@ -324,8 +327,6 @@ def segments_from_probabilistic(pts, raw, band, max_gap, min_length, merge_theta
         if ok:
             rows.append(f)
             idxs.append(fidx)
-    if len(rows) == 0:
-        return np.zeros((0, SEG_FIELDS))
     return _merge_grow_merge(pts, rows, idxs, band, max_gap, min_length, merge_theta, merge_rho, merge_gap)
 
 
@@ -351,8 +352,6 @@ def segments_from_standard(pts, raw, v_shift, band, max_gap, min_length, merge_t
             used[fidx] = True
             rows.append(f)
             idxs.append(fidx)
-    if len(rows) == 0:
-        return np.zeros((0, SEG_FIELDS))
     return _merge_grow_merge(pts, rows, idxs, band, max_gap, min_length, merge_theta, merge_rho, merge_gap)
 
 

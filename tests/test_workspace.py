@@ -4,6 +4,7 @@ from __future__ import annotations
 import json
 import os
 import subprocess
+import time
 from pathlib import Path
 
 import pytest
@@ -74,6 +75,13 @@ def _write_test_bag(path: Path) -> dict[str, list[int]]:
     return stamps
 
 
+def _rows(path: Path) -> list[dict]:
+    """The complete JSON lines the collector has written so far."""
+    if not path.exists():
+        return []
+    return [json.loads(line) for line in path.read_text().splitlines(keepends=True) if line.endswith('\n')]
+
+
 def test_play_delivers_every_message_with_its_stamp_in_order(tmp_path):
     bag = tmp_path / 'in'
     stamps = _write_test_bag(bag)
@@ -85,9 +93,14 @@ def test_play_delivers_every_message_with_its_stamp_in_order(tmp_path):
     result = wave('play', str(bag), '--topics', '/test/header', '/test/lines', '--wait-for-subscribers', '5',
                   timeout=60)
     assert result.returncode == 0, result.stderr
+    expected = sum(len(v) for v in stamps.values())
+    # the player has returned; the collector may still be handing the last messages to its callback
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and len(_rows(out)) < expected:
+        time.sleep(0.1)
     collector.terminate()
     collector.wait(timeout=10)
-    rows = [json.loads(line) for line in out.read_text().splitlines()]
+    rows = _rows(out)
     got = {topic: [r['stamp_ns'] for r in rows if r['topic'] == topic] for topic in stamps}
     assert got == stamps  # every message, its original stamp, in order
     assert not [r for r in rows if r['topic'] == '/test/other']  # nothing else arrives

@@ -28,6 +28,7 @@ def main() -> None:
         header = getattr(msg, 'header', msg if hasattr(msg, 'frame_id') else None)
         stamp = None if header is None else header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
         out.write(json.dumps({'topic': topic, 'index': counter[0], 'stamp_ns': stamp, 'data': data.hex()}) + '\n')
+        out.flush()   # a test may read the file while this process still runs
         counter[0] += 1
 
     qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,

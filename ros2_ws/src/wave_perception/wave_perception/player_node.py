@@ -10,6 +10,7 @@ from __future__ import annotations
 import sys
 import time
 
+from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rcl_interfaces.msg import ParameterDescriptor
@@ -34,6 +35,9 @@ class BagPlayerNode(Node):
         d('start', 0.0, ParameterDescriptor(description='Seconds of bag time to skip at the start'))
         d('duration', 0.0, ParameterDescriptor(description='Seconds of bag time to play (0 = to the end)'))
         d('topics', [''], ParameterDescriptor(description='Topics to play (empty = all)'))
+        d('drain_timeout', 5.0, ParameterDescriptor(
+            description='Seconds to wait, after the last message, until subscribers have acknowledged every '
+                        'message of the reliable topics (a player that exits at once can lose the last ones)'))
         d('clock_rate', 100.0, ParameterDescriptor(description='Hz at which /clock ticks between messages'))
         d('publish_clock', True, ParameterDescriptor(description='Publish /clock with the bag time'))
         d('wait_for_subscribers', 0.0, ParameterDescriptor(
@@ -72,6 +76,7 @@ class BagPlayerNode(Node):
                 Clock, '/clock', QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
         self.wait_for_subscribers = p('wait_for_subscribers').value
         self.wait_topics = [t for t in p('wait_topics').value if t]
+        self.drain_timeout = max(p('drain_timeout').value, 0.0)
         self.published: dict[str, int] = {name: 0 for name in self.topics}
 
     def _publish_clock(self, bag_time_ns: int) -> None:
@@ -123,6 +128,23 @@ class BagPlayerNode(Node):
             self.published[item.topic] += 1
         total = sum(self.published.values())
         self.get_logger().info(f'played {total} messages in {time.monotonic() - t0:.2f} s')
+        self._drain()
+
+    def _drain(self) -> None:
+        """Wait until subscribers acknowledged the reliable topics' messages: the DDS writer
+        still holds the last ones when the loop ends, and they die with the process."""
+        deadline = time.monotonic() + self.drain_timeout
+        unacked = []
+        for topic, pub in self.publishers_by_topic.items():
+            if pub.qos_profile.reliability != ReliabilityPolicy.RELIABLE or pub.get_subscription_count() == 0:
+                continue
+            left = max(deadline - time.monotonic(), 0.0)
+            if not pub.wait_for_all_acked(Duration(nanoseconds=int(left * 1e9))):
+                unacked.append(topic)
+        if unacked:
+            self.get_logger().warning(
+                f'subscribers had not acknowledged every message of {", ".join(unacked)} '
+                f'{self.drain_timeout:g} s after the end (drain_timeout)')
 
 
 def main(args: list[str] | None = None) -> int:

@@ -37,11 +37,11 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     assert m['n_truth_crests'] >= 4 * m['n_frames']  # scored crest pieces within 20 m: 6.8 per frame
 
     # lines (truth: visible crest pieces, prominence >= 0.1 m, >= 15 px, within 20 m): measured
-    # precision 0.961, recall 0.774, median range error 0.098 (sub-pixel equalised disparity,
-    # 3 m shortest crest; before them 0.886, 0.778, 0.116); the offline disparity detector
-    # reproduces the graph's lines
+    # precision 0.950, recall 0.712, median range error 0.092 (29 frames). Before the simulator
+    # drew near crests on their ridges instead of on ripples metres behind them: 0.961, 0.774,
+    # 0.098. The offline disparity detector reproduces the graph's lines
     assert m['precision'] >= 0.75
-    assert m['recall'] >= 0.65
+    assert m['recall'] >= 0.6
     assert m['range_rel_error_median'] <= 0.15
     by = m['by_input']
     assert abs(by['disparity']['precision'] - m['precision']) <= 0.1

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from wave_perception.sim import SeaScenario, SeaSimulation
-from wave_perception.sim.camera import StereoRig, attitude_matrix, horizon_line
+from wave_perception.sim.camera import StereoRig, attitude_matrix, horizon_line, project
 from wave_perception.sim.render import RenderOptions, StereoRenderer
 from wave_perception.sim.spectrum import WaveComponents
 from wave_perception.sim.surface import SeaSurface
@@ -169,6 +169,25 @@ def test_crest_hides_far_water_from_the_lower_camera():
     # each occluded pixel has, a few rows below it in its column, nearer water (the crest)
     below = np.array([np.nanmin(r.depth[v + 1:min(v + 8, rig.height), u]) for v, u in zip(vv, uu)])
     assert np.mean(below < r.depth[vv, uu] * 0.9) > 0.8
+
+
+def test_a_crest_that_hides_nothing_is_drawn_on_its_ridge():
+    # Hs 0.3 m sea under a camera 0.5 m up: the near crests hide no water; ripples on their back
+    # faces hide some of their own. A crest's image line follows its own silhouette, never a
+    # ripple metres behind it (that had put crest lines 20 px above their ridges).
+    sc = SeaScenario(hs=0.3, tp=3.0, spreading_deg=10.0, camera_height=0.5, speed=1.0, duration=4.0, seed=21)
+    f = SeaSimulation(sc).frame(3.0, 30)
+    checked = 0
+    for c in f.crests:
+        if c.range > 10.0 or not c.shadow_length < 0.5:  # m: nothing hidden behind the ridge
+            continue
+        u, v, _ = project(f.rig.K, f.R_world_optical, f.camera_left_world, np.array([c.midpoint_world]))
+        a, b = np.array([c.u1, c.v1]), np.array([c.u2, c.v2])
+        t = (b - a) / np.linalg.norm(b - a)
+        off = np.array([u[0], v[0]]) - a
+        assert abs(off[0] * t[1] - off[1] * t[0]) <= 3.0, (c.range, c.u1, c.v1, c.u2, c.v2, u[0], v[0])
+        checked += 1
+    assert checked >= 8  # measured 12 pieces at 4.5-9.6 m
 
 
 def test_invalid_render_geometry_raises():

@@ -78,6 +78,7 @@ from .surface import SeaSurface
 
 CREST_PIECE_TOL_PX = 1.0   # px, largest deviation of a ridge point from its crest piece's straight line
 CREST_MIN_PIECE_PX = 6.0   # px, shortest crest piece reported
+BACK_FACE_RISE_TOL_M = 0.001   # m, a rise of the surface behind a ridge that ends its back face
 
 
 def _split_polyline(q: np.ndarray, tol: float) -> list[tuple[int, int]]:
@@ -630,8 +631,8 @@ class StereoRenderer:
         crest hides the water behind it) is the point of the back face, up to the next trough,
         whose line of sight from C passes above the water that follows (that water is hidden). If
         no water up to the trough is hidden, the crest hides nothing and its edge in the image is
-        the ridge itself. The trough is the lowest point before the surface rises above the crest
-        again.
+        the ridge itself. The trough is the lowest point before the surface first rises again
+        (by more than BACK_FACE_RISE_TOL_M): water hidden beyond it is hidden by a later ripple.
         """
         d = np.stack([wx - C[0], wy - C[1]], axis=1)
         r0 = np.hypot(d[:, 0], d[:, 1])
@@ -647,10 +648,11 @@ class StereoRenderer:
         gy = (-rx * math.sin(yaw) + ry * math.cos(yaw) - grid['ys0']) / grid['dxs']
         e = ndimage.map_coordinates(grid['eta'], [gy, gx], order=1, mode='nearest')
         e[:, 0] = wz
-        # the back face ends at the trough: the lowest point before the surface rises above the
-        # crest again (ripples on the way do not end it)
-        higher = e[:, 1:] > wz[:, None]
-        stop = np.where(higher.any(axis=1), np.argmax(higher, axis=1) + 1, len(steps))
+        # the back face ends where the surface first rises again: water hidden behind a ripple
+        # farther back is the ripple's shadow, not this crest's (taking the ripple's top as this
+        # crest's edge put near crests' image lines metres behind their ridges)
+        rises = e[:, 1:] > np.minimum.accumulate(e, axis=1)[:, :-1] + BACK_FACE_RISE_TOL_M
+        stop = np.where(rises.any(axis=1), np.argmax(rises, axis=1) + 1, len(steps))
         k = np.arange(len(steps))[None, :]
         end = np.argmin(np.where(k < stop[:, None], e, np.inf), axis=1)
         tan_el = (e - C[2]) / (r0[:, None] + steps[None, :])

@@ -29,7 +29,7 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     m = json.loads(report.read_text())
     assert set(m) >= {'precision', 'recall', 'range_rel_error_median', 'tti_abs_error_median_s',
                       'tti_abs_error_p90_s', 'id_switches', 'by_input', 'n_frames', 'n_truth_crests',
-                      'n_detections', 'n_tti_samples', 'tti_coverage'}
+                      'n_detections', 'n_tti_samples', 'tti_coverage', 'tti_abs_error_median_ci95_s', 'n_tti_waves'}
     assert set(m['tti_abs_error_median_s']) == {'1', '2', '3', '5', '10'}
     assert m['duplicate_stamps'].get('/waves/lines', 0) == 0
     # frames through the whole graph: measured 20-39 of 40, depending on the machine's load

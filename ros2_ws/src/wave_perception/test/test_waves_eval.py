@@ -10,7 +10,7 @@ import pytest
 from wave_perception.wave_lines import CameraModel, horizon_from_attitude, project_sea_point
 from wave_perception.waves_eval import (Crest, EvalParams, LineScores, Segment, Track, TrackScores, Wave,
                                         associate, count_id_switches, cv_floor, evaluate, frame_camera_height,
-                                        is_match, line_match, main, sea_ranges, tti_bins)
+                                        is_match, line_match, main, median_ci_by_cluster, sea_ranges, tti_bins)
 
 REPO = Path(__file__).resolve().parents[4]
 
@@ -180,6 +180,39 @@ def test_tti_coverage_counts_the_arriving_waves_no_track_reports():
     assert s["n_tti_truth_samples"] == {"1": 1, "2": 2, "3": 0, "5": 0, "10": 0}
     assert s["tti_coverage"]["1"] == 0.0
     assert s["tti_coverage"]["5"] is None
+
+
+def test_median_interval_resamples_whole_waves():
+    # 40 samples: 20 frames of a wave tracked 0.1 s off and 20 of one 1.0 s off. As 40
+    # independent samples the median would look well pinned; as two waves it is not: a resample
+    # can hold either wave twice, so the interval spans both errors.
+    values = [0.1] * 20 + [1.0] * 20
+    lo, hi = median_ci_by_cluster(values, ['a'] * 20 + ['b'] * 20)
+    assert lo == pytest.approx(0.1) and hi == pytest.approx(1.0)
+    # 40 waves of one sample each, errors 0.01 ... 0.40: the interval holds the median (0.205)
+    # and is much narrower than the spread
+    values = [0.01 * (i + 1) for i in range(40)]
+    lo, hi = median_ci_by_cluster(values, range(40))
+    assert lo < 0.205 < hi and hi - lo < 0.2
+    assert median_ci_by_cluster(values, range(40)) == (lo, hi)  # fixed seed: reproducible
+    assert median_ci_by_cluster([], []) is None
+    with pytest.raises(ValueError, match='cluster keys'):
+        median_ci_by_cluster([1.0], [])
+
+
+def test_track_scores_interval_counts_waves_per_bag():
+    # the same wave id in two bags is two waves
+    sc = TrackScores(EvalParams())
+    for scene in range(2):
+        for k in range(5):
+            sc.add([Track(3, True, 10.0 - 0.5 * k, 0.0, 5.0, 2.0 - 0.1 * k + 0.2 * scene)],
+                   [Wave(1, 10.0 - 0.5 * k, 5.0, 2.0 - 0.1 * k, 0.3)])
+        sc.next_scene()
+    s = sc.summary()
+    assert s["n_tti_waves"]["2"] == 2 and s["n_tti_samples"]["2"] == 6  # TTI 2.0, 1.9, 1.8 s per bag
+    lo, hi = s["tti_abs_error_median_ci95_s"]["2"]
+    assert lo == pytest.approx(0.0, abs=1e-9) and hi == pytest.approx(0.2)
+    assert s["tti_abs_error_median_ci95_s"]["5"] is None and s["n_tti_waves"]["5"] == 0
 
 
 def test_constant_velocity_floor_from_truth_alone():

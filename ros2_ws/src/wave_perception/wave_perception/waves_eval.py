@@ -43,6 +43,11 @@ Definitions (images: rectified left image, px, u right, v down):
   |TTI_track - TTI_truth| is binned at TTI_truth = 1, 2, 3, 5, 10 s (+-0.25 s); median and 90th
   percentile per bin, null where the scene has no such samples.  TTI_truth is the simulator's
   arrival time minus now (the crest's real future, not range / speed now).
+* Interval (``tti_abs_error_median_ci95_s``): per TTI bin, a 95 % bootstrap interval of that
+  median that resamples whole truth waves (a wave's samples in consecutive frames are not
+  independent), 2000 resamples with a fixed seed; ``n_tti_waves`` counts the waves in the bin.  A
+  bin of a few waves gives a wide interval: two medians whose intervals overlap are not shown to
+  differ.
 * Coverage (``tti_coverage``): per TTI bin, the share of arriving truth waves at least
   ``min_height_m`` high (one sample per wave and frame) that a confirmed track is associated with.
   The TTI errors above come only from waves a confirmed track is associated with (of any height).
@@ -349,6 +354,26 @@ def tti_bins(truth_tti: Iterable[float], abs_err: Iterable[float], centres=TTI_C
     return out
 
 
+def median_ci_by_cluster(values: Iterable[float], clusters: Iterable, n_boot: int = 2000,
+                         level: float = 0.95, seed: int = 0) -> tuple[float, float] | None:
+    """Bootstrap interval (lo, hi) of the median of values that resamples whole clusters (e.g. the
+    samples of one truth wave) with replacement; None without values.  Deterministic (seed)."""
+    v = np.asarray(list(values), float)
+    keys = list(clusters)
+    if v.size != len(keys):
+        raise ValueError(f"median_ci_by_cluster: {v.size} values but {len(keys)} cluster keys")
+    if v.size == 0:
+        return None
+    index: dict = {}
+    idx = np.array([index.setdefault(k, len(index)) for k in keys])
+    groups = [v[idx == g] for g in range(len(index))]
+    rng = np.random.default_rng(seed)
+    draws = rng.integers(0, len(groups), size=(n_boot, len(groups)))
+    meds = np.array([np.median(np.concatenate([groups[g] for g in row])) for row in draws])
+    a = 0.5 * (1.0 - level)
+    return float(np.quantile(meds, a)), float(np.quantile(meds, 1.0 - a))
+
+
 def cv_floor(frames: Iterable[Iterable], half_width: float = 0.25) -> dict:
     """TTI error of constant-velocity extrapolation of the truth itself: per TTI bin,
     {"median_s", "p90_s", "n"} of |range / closing_speed - time_to_impact| over the arriving,
@@ -382,6 +407,12 @@ class TrackScores:
     sequences: dict = field(default_factory=dict)  # truth wave id -> [track id, ...]
     cover_truth: list = field(default_factory=list)  # s, TTI of each arriving scored truth wave sample
     cover_hit: list = field(default_factory=list)  # 1 if a confirmed track was associated with it
+    tti_wave: list = field(default_factory=list)  # (scene, truth wave id) of each tti_err sample
+    scene: int = 0  # bump (next_scene) when pooling several bags: wave ids restart per bag
+
+    def next_scene(self) -> None:
+        """Start scoring another bag: its truth wave ids are other waves than this one's."""
+        self.scene += 1
 
     def add(self, tracks: Sequence[Track], waves: Sequence[Wave]) -> None:
         """Score one frame's tracks against the truth waves of the same stamp (call in time order)."""
@@ -404,6 +435,7 @@ class TrackScores:
             tt = t.time_to_impact if math.isfinite(t.time_to_impact) else math.inf
             if math.isfinite(w.time_to_impact):
                 self.tti_truth.append(w.time_to_impact)
+                self.tti_wave.append((self.scene, w.id))
                 # a track that says "not approaching" for an arriving wave is as wrong as it gets
                 self.tti_err.append(abs(tt - w.time_to_impact) if math.isfinite(tt) else math.inf)
                 sd = t.time_to_impact_std
@@ -420,6 +452,13 @@ class TrackScores:
                         half_width=self.params.tti_half_width_s)
         kbins = tti_bins(self.kin_truth, [e if math.isfinite(e) else 1e6 for e in self.kin_err],
                          half_width=self.params.tti_half_width_s)
+        tt = np.asarray(self.tti_truth, float)
+        errs = np.array([e if math.isfinite(e) else 1e6 for e in self.tti_err], float)
+        ci, n_waves = {}, {}
+        for c, k in zip(TTI_CENTRES, TTI_KEYS):
+            sel = np.flatnonzero(np.abs(tt - c) <= self.params.tti_half_width_s) if tt.size else []
+            ci[k] = median_ci_by_cluster(errs[sel], [self.tti_wave[i] for i in sel]) if len(sel) else None
+            n_waves[k] = len({self.tti_wave[i] for i in sel})
         cover_t, cover_h = np.asarray(self.cover_truth, float), np.asarray(self.cover_hit, float)
         in_bin = {f"{c:g}": np.abs(cover_t - c) <= self.params.tti_half_width_s for c in TTI_CENTRES}
         sp = np.asarray(self.speed_pairs, float).reshape(-1, 2)
@@ -430,6 +469,8 @@ class TrackScores:
             "tti_abs_error_median_s": {k: bins[k][0] for k in TTI_KEYS},
             "tti_abs_error_p90_s": {k: bins[k][1] for k in TTI_KEYS},
             "n_tti_samples": {k: bins[k][2] for k in TTI_KEYS},
+            "tti_abs_error_median_ci95_s": {k: (list(ci[k]) if ci[k] is not None else None) for k in TTI_KEYS},
+            "n_tti_waves": n_waves,
             "tti_kinematic_abs_error_median_s": {k: kbins[k][0] for k in TTI_KEYS},
             "tti_kinematic_abs_error_p90_s": {k: kbins[k][1] for k in TTI_KEYS},
             "n_tti_kinematic_samples": {k: kbins[k][2] for k in TTI_KEYS},
@@ -681,6 +722,8 @@ def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None =
         "n_detections": line_sum["n_detections"],
         "n_tti_samples": trk_sum["n_tti_samples"],
         "tti_coverage": trk_sum["tti_coverage"],
+        "tti_abs_error_median_ci95_s": trk_sum["tti_abs_error_median_ci95_s"],
+        "n_tti_waves": trk_sum["n_tti_waves"],
         "lines": line_sum,
         "tracks": trk_sum,
         "max_range_m": params.max_range_m,
@@ -775,10 +818,13 @@ def print_table(out: dict) -> None:
         print(f"  WARNING: repeated stamps {bad} (kept the first): another graph on this ROS domain?")
     tr = out["tracks"]
     print("time to impact, |TTI_track - TTI_truth| (s), confirmed tracks associated by range")
-    print(f"  {'TTI truth':<10}{'n':>6}{'median':>9}{'p90':>9}{'covered':>9}   kinematic truth (range/speed now):"
-          f"{'n':>6}{'median':>9}{'p90':>9}")
+    print(f"  {'TTI truth':<10}{'n':>6}{'waves':>6}{'median':>9}{'95% interval':>15}{'p90':>9}{'covered':>9}"
+          f"   kinematic truth (range/speed now):{'n':>6}{'median':>9}{'p90':>9}")
     for k in TTI_KEYS:
-        print(f"  {k + ' s':<10}{out['n_tti_samples'][k]:>6}{_fmt(out['tti_abs_error_median_s'][k], '.2f'):>9}"
+        ci = tr['tti_abs_error_median_ci95_s'][k]
+        ci_text = f"{_fmt(ci[0], '.2f')}-{_fmt(ci[1], '.2f')}" if ci else "-"
+        print(f"  {k + ' s':<10}{out['n_tti_samples'][k]:>6}{tr['n_tti_waves'][k]:>6}"
+              f"{_fmt(out['tti_abs_error_median_s'][k], '.2f'):>9}{ci_text:>15}"
               f"{_fmt(out['tti_abs_error_p90_s'][k], '.2f'):>9}{_fmt(tr['tti_coverage'][k], '.2f'):>9}"
               f"{'':>35}{tr['n_tti_kinematic_samples'][k]:>6}"
               f"{_fmt(tr['tti_kinematic_abs_error_median_s'][k], '.2f'):>9}"

@@ -195,3 +195,72 @@ def test_affine_fit_matches_least_squares():
             continue
         ref = np.linalg.lstsq(a[use], y[use], rcond=None)[0]
         assert np.allclose(ls._affine_fit(a, y, use), ref, rtol=1e-9, atol=1e-9)
+
+
+def _swell_disparity(h=0.5, amp=0.1, wavelength=8.0, phase_m=0.0, f=440.0, baseline=0.12, rows=200,
+                     cols=64, horizon=10.0):
+    """Disparity (px) of a long-crested sinusoidal sea eta = amp cos(2 pi (x - phase_m) / wavelength)
+    seen by a level camera h m up (horizon at row ``horizon``, every column alike), by marching
+    each row's ray; and the rows of the crests the rays touch (px, sub-pixel)."""
+    k = 2 * math.pi / wavelength
+    d = np.zeros((rows, cols), np.float32)
+    x = np.arange(0.05, 80.0, 0.002)
+    eta = amp * np.cos(k * (x - phase_m))
+    for v in range(rows):
+        t = (v - horizon) / f  # tan of the depression
+        if t <= 0:
+            continue
+        hit = np.flatnonzero(h - t * x <= eta)
+        if hit.size:
+            d[v] = f * baseline / x[hit[0]]  # level camera: depth = horizontal distance
+    crests = phase_m + wavelength * np.arange(0, 20)
+    crests = crests[crests > 0]
+    rows_of = horizon + f * (h - amp) / crests
+    return d, rows_of, crests
+
+
+def test_elevation_ridges_mark_crests_that_hide_nothing():
+    # 10 cm high, 10 m long waves under a camera 0.5 m up hide no water within 20 m (their
+    # steepest slope, 0.031, is below every ray's): no hole for the occlusion cue; the ridge cue
+    # marks the rows of the crests at 6 and 16 m, not the one at 1 m (no trough in front of it in
+    # view), and nothing else
+    d, crest_rows, crest_x = _swell_disparity(amp=0.05, wavelength=10.0, phase_m=6.0, rows=260)
+    valid = d > 0
+    below = np.ones(d.shape, bool)
+    below[:12] = False
+    vh = np.full(d.shape[1], 10.0)
+    r = ls.elevation_ridges(d, valid, below, vh, 0.12, 0.08, 2, 3)
+    found = np.flatnonzero(r[:, 32])
+    near = crest_rows[crest_x <= 16.0]
+    assert np.all(np.min(np.abs(found[:, None] - crest_rows[None, :]), axis=1) <= 1.0), (found, crest_rows)
+    assert np.all(np.min(np.abs(near[:, None] - found[None, :]), axis=1) <= 1.0), (found, near)
+    assert np.all(r.sum(axis=1)[found] == d.shape[1])  # the whole row: the crest runs across
+    assert r.sum() == found.size * d.shape[1]
+    # with the crest at 1 m in view too, its trough in front is not: it stays unmarked
+    d1, rows1, x1 = _swell_disparity(amp=0.05, wavelength=10.0, phase_m=1.0, rows=260)
+    r1 = ls.elevation_ridges(d1, d1 > 0, below, vh, 0.12, 0.08, 2, 3)
+    assert x1[0] == 1.0 and rows1[0] < 250 and not r1[int(rows1[0]) - 20:, 32].any()
+    assert np.abs(np.flatnonzero(r1[:, 32]) - rows1[1]).min() <= 1.0  # the 11 m crest
+
+
+def test_elevation_ridges_need_the_prominence_on_both_sides():
+    d, crest_rows, crest_x = _swell_disparity(amp=0.02)  # 4 cm waves
+    valid = d > 0
+    below = np.ones(d.shape, bool)
+    vh = np.full(d.shape[1], 10.0)
+    assert not ls.elevation_ridges(d, valid, below, vh, 0.12, 0.08, 2, 3).any()
+    assert ls.elevation_ridges(d, valid, below, vh, 0.12, 0.02, 2, 3).any()
+    # matcher noise of 0.05 px on a flat sea makes no ridge at 8 cm
+    rng = np.random.default_rng(1)
+    flat = np.zeros((200, 64), np.float32)
+    rows = np.arange(12, 200)
+    flat[12:] = (440.0 * 0.12 / (0.5 * 440.0 / (rows - 10.0)))[:, None]
+    flat += rng.normal(0, 0.05, flat.shape).astype(np.float32) * (flat > 0)
+    assert not ls.elevation_ridges(flat, flat > 0, below, vh, 0.12, 0.08, 4, 3).any()
+    # a hole longer than max_gap_px rows between the trough and the crest breaks the profile
+    d2 = d.copy()
+    r_full = ls.elevation_ridges(d, valid, below, vh, 0.12, 0.02, 2, 3)
+    v_c = np.flatnonzero(r_full[:, 32])[-1]  # the nearest crest
+    d2[v_c + 1:v_c + 9] = 0.0
+    r2 = ls.elevation_ridges(d2, d2 > 0, below, vh, 0.12, 0.02, 2, 3)
+    assert r2[:v_c + 1, 32].sum() < r_full[:v_c + 1, 32].sum()

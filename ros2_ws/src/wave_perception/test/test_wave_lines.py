@@ -264,6 +264,52 @@ def test_disparity_jump_without_hole_is_a_crest():
     assert ln.occlusion_area == 0 and ln.size_class == wl.SIZE_UNKNOWN
 
 
+def swell_disparity(amp=0.05, wavelength=10.0, phase_m=1.0, cam=CAM):
+    """Disparity of a long-crested sea eta = amp cos(2 pi (Z - phase_m) / wavelength), crests
+    across the view, under the level camera: row v's ray meets the surface where
+    Z (v - cy) / fy = h - eta(Z) (the same for every column); and the crests' ranges and rows."""
+    z = np.arange(0.3, 120.0, 0.002)
+    eta = amp * np.cos(2 * math.pi * (z - phase_m) / wavelength)
+    d = np.full((H, W), np.nan, np.float32)
+    for v in range(H):
+        t = (v - cam.cy) / cam.fy
+        hit = np.flatnonzero(cam.camera_height - t * z <= eta) if t > 0 else []
+        if len(hit):
+            d[v] = cam.fx * cam.baseline / z[hit[0]]
+    crests = phase_m + wavelength * np.arange(0, 12)
+    crests = crests[crests > 0]
+    return d, crests, cam.cy + cam.fy * (cam.camera_height - amp) / crests
+
+
+def test_crest_that_hides_nothing_is_found_by_its_elevation_ridge():
+    # 10 cm high crests at 11 and 21 m seen from 1.5 m hide nothing: no hole; with the ridge cue
+    # on, a line lies on the 11 m crest, with its range from the disparity in front of it
+    d, crest_range, crest_row = swell_disparity()
+    k = int(np.flatnonzero(np.isclose(crest_range, 11.0))[0])
+    th = math.pi / 2
+
+    def on_crest(lines):
+        return [ln for ln in lines
+                if max(abs(ln.v1 - crest_row[k]), abs(ln.v2 - crest_row[k])) <= 1.5 and ln.length >= 200]
+
+    off = WaveLineDetector().detect(d, camera=CAM, horizon=HORIZON)
+    assert not on_crest(off.lines)
+    res = WaveLineDetector(WaveLineParams(ridge_prominence_m=0.08)).detect(d, camera=CAM, horizon=HORIZON)
+    found = on_crest(res.lines)
+    assert found, [(ln.v1, ln.v2, ln.length) for ln in res.lines]
+    ln = found[0]
+    assert abs((ln.theta - th + math.pi / 2) % math.pi - math.pi / 2) <= math.radians(1.0)
+    assert ln.range_source == wl.RANGE_FROM_DISPARITY
+    assert ln.range == pytest.approx(11.0, abs=0.6)
+    assert ln.occlusion_area == 0
+    # and only crests: every line within 40 m lies on one (farther, crests are < 4 px apart)
+    near = [ln for ln in res.lines if ln.range < 40.0]
+    assert len(near) >= 3  # measured: the crests at 11, 21 and 31 m
+    for ln in near:
+        vm = 0.5 * (ln.v1 + ln.v2)
+        assert np.abs(crest_row - vm).min() <= 1.0, (vm, crest_row)
+
+
 def test_confidence_and_grey_sources():
     d, truth = scene(with_clutter=False)
     conf = np.where(np.isfinite(d), 0.9, 0.05).astype(np.float32)

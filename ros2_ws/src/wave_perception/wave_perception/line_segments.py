@@ -376,6 +376,90 @@ def disparity_edges(d, valid, labels, ok, below, jump_min, jump_rel):
 
 
 @njit_cached
+def elevation_ridges(d, valid, below, vh, scale, prominence, smooth_px, max_gap_px):
+    """Crest ridges of a disparity map d (px, float32) that hide no water: in each column, the
+    maxima of the surface elevation that stand at least ``prominence`` m above the lowest water
+    on both sides (a trough nearer the camera and one beyond), bool H x W.
+
+    Elevation up to a constant: -scale * (v - vh[u]) / d, the drop of the point below the camera
+    (m; scale = f_d B cos(pitch) cos(roll) / f_y, vh the horizon row of the column), averaged over
+    2 smooth_px + 1 columns of valid pixels.  Along a column, from the image bottom (near) up, the
+    elevation alternates between troughs and crests that differ by at least ``prominence``: a
+    crest counts once the surface has fallen ``prominence`` below it beyond, after a trough at
+    least that deep in front of it.  More than ``max_gap_px`` invalid rows (a hole) end the
+    sequence; only valid pixels below the horizon (below) with d > 0 take part."""
+    h, w = d.shape
+    z = np.full((h, w), np.nan)
+    for v in range(h):
+        for u in range(w):
+            if valid[v, u] and below[v, u] and d[v, u] > 0:
+                z[v, u] = -scale * (v - vh[u]) / d[v, u]
+    zs = np.full((h, w), np.nan)
+    for v in range(h):
+        acc = 0.0
+        n = 0
+        # running sum over the window [u - smooth_px, u + smooth_px] of the valid pixels
+        for u in range(min(smooth_px, w)):
+            if not np.isnan(z[v, u]):
+                acc += z[v, u]
+                n += 1
+        for u in range(w):
+            a = u + smooth_px
+            if a < w and not np.isnan(z[v, a]):
+                acc += z[v, a]
+                n += 1
+            b = u - smooth_px - 1
+            if b >= 0 and not np.isnan(z[v, b]):
+                acc -= z[v, b]
+                n -= 1
+            if not np.isnan(z[v, u]) and n > 0:
+                zs[v, u] = acc / n
+    ridges = np.zeros((h, w), np.bool_)
+    for u in range(w):
+        mode = 0  # 0: no extreme yet, 1: rising from a trough (seeking a crest), -1: falling
+        z_hi = -np.inf
+        v_hi = -1
+        z_lo = np.inf
+        gap = 0
+        for v in range(h - 1, -1, -1):
+            c = zs[v, u]
+            if np.isnan(c):
+                gap += 1
+                if gap > max_gap_px:
+                    mode = 0
+                    z_hi = -np.inf
+                    z_lo = np.inf
+                continue
+            gap = 0
+            if mode == 0:
+                z_hi = max(z_hi, c)
+                z_lo = min(z_lo, c)
+                if c > z_lo + prominence:  # a trough lies in front: look for the crest
+                    mode = 1
+                    z_hi = c
+                    v_hi = v
+                elif c < z_hi - prominence:  # a crest without a trough in front: not counted
+                    mode = -1
+                    z_lo = c
+            elif mode == 1:
+                if c > z_hi:
+                    z_hi = c
+                    v_hi = v
+                elif c < z_hi - prominence:
+                    ridges[v_hi, u] = True
+                    mode = -1
+                    z_lo = c
+            else:
+                if c < z_lo:
+                    z_lo = c
+                elif c > z_lo + prominence:
+                    mode = 1
+                    z_hi = c
+                    v_hi = v
+    return ridges
+
+
+@njit_cached
 def _affine_fit(a, y, use):
     """Least-squares coefficients of y ~ a (k x 3, first column 1) over the rows where use is
     True, by a Cholesky factorisation of the normal equations.  A coefficient the rows cannot fix

@@ -17,7 +17,13 @@ Pipeline of :meth:`WaveLineDetector.detect`:
      the horizon, the unmatched far field).
      Edge pixels = valid pixels with a hole pixel directly above them, plus valid pixels whose
      disparity exceeds the one directly above by more than ``max(jump_min_px, jump_rel * d)``
-     (near crest below, far water above).
+     (near crest below, far water above).  With ``ridge_prominence_m`` > 0, also the crests that
+     hide nothing (near ones, seen from above): the surface elevation up to a constant,
+     -f B cos(pitch) (v - v_horizon) / (f_y d), averaged over 2 ``ridge_smooth_px`` + 1 columns,
+     has along each column maxima standing that far above a trough in front and one beyond
+     (:func:`line_segments.elevation_ridges`).  Off by default: on seven 30 s scenes at 0.5 m,
+     0.08 m raised recall from 0.776 to 0.808 at the same precision (0.923 / 0.926) but the median
+     TTI error at 2 s rose from 0.22 s (95 % interval 0.17-0.47) to 0.49 s (0.35-0.65).
    * ``confidence``: Canny on the 8-bit confidence map, keeping only edges where the confidence
      increases downwards (the lower boundary of a low-confidence region); holes = connected
      regions with confidence < ``confidence_threshold``.
@@ -277,6 +283,10 @@ class WaveLineParams:
     #   vertical rig). Without a horizon, regions touching the image top (sky) are always dropped.
     jump_min_px: float = 0.2  # px, minimum near-to-far disparity step (0 disables jumps)
     jump_rel: float = 0.08  # step must also exceed this fraction of the near disparity
+    ridge_prominence_m: float = 0.0  # m, disparity source: also mark crest ridges that hide no water,
+    # elevation maxima standing this far above the troughs on both sides along a column (0 = off)
+    ridge_smooth_px: int = 4  # px, half-width of the horizontal average of the elevation for ridges
+    ridge_max_gap_px: int = 3  # px, invalid rows a ridge's column profile may skip
     #   (with the matcher's sub-pixel equalisation; 30 s scene at 0.5 m: 0.1 gave precision /
     #   recall 0.92 / 0.77, 0.08 0.89 / 0.81, 0.065 0.83 / 0.84; at 1 m 0.97 / 0.34, 0.90 / 0.47,
     #   0.78 / 0.52)
@@ -349,6 +359,11 @@ class WaveLineParams:
             raise ValueError(f"params: size_quantiles must satisfy 0 < q1 < q2 < 1, got {self.size_quantiles}")
         if not self.max_range_m >= 0:
             raise ValueError(f"params: max_range_m must be >= 0 (0 = no limit), got {self.max_range_m}")
+        if not self.ridge_prominence_m >= 0:
+            raise ValueError(f"params: ridge_prominence_m must be >= 0 (0 = off), got {self.ridge_prominence_m}")
+        if self.ridge_smooth_px < 0 or self.ridge_max_gap_px < 0:
+            raise ValueError(f"params: ridge_smooth_px and ridge_max_gap_px must be >= 0, got "
+                             f"{self.ridge_smooth_px}, {self.ridge_max_gap_px}")
         if not self.min_crest_length_m >= 0:
             raise ValueError(f"params: min_crest_length_m must be >= 0, got {self.min_crest_length_m}")
         if not (self.merge_rho_px >= 0 and self.merge_gap_px >= 0):
@@ -463,8 +478,9 @@ class WaveLineDetector:
         ok[0] = False
         return labels, areas, ok
 
-    def _edges(self, image, mask, below, top_band):
-        """Edge map (bool), labels, areas, ok-labels, and the disparity map used for ranging."""
+    def _edges(self, image, mask, below, top_band, vh, ridge_scale):
+        """Edge map (bool), labels, areas, ok-labels, and the disparity map used for ranging.
+        vh: horizon row of each column (px); ridge_scale: m px^2 of elevation per (row x 1/d)."""
         p = self.params
         src = p.source
         h, w = image.shape[:2]
@@ -476,9 +492,14 @@ class WaveLineDetector:
                 valid &= (mask >= p.confidence_threshold) if mask.dtype.kind == "f" else mask.astype(bool)
             invalid = ~valid
             labels, areas, ok = self._holes(invalid, below, top_band)
-            edges = line_segments.disparity_edges(
-                d, valid, labels, ok, np.ones((h, w), bool) if below is None else below,
-                float(p.jump_min_px), float(p.jump_rel))
+            below_or_all = np.ones((h, w), bool) if below is None else below
+            edges = line_segments.disparity_edges(d, valid, labels, ok, below_or_all,
+                                                  float(p.jump_min_px), float(p.jump_rel))
+            if p.ridge_prominence_m > 0:
+                # crests that hide nothing (near ones, seen from above) leave no hole or jump
+                edges |= line_segments.elevation_ridges(
+                    d, valid, below_or_all, vh, ridge_scale, float(p.ridge_prominence_m),
+                    int(p.ridge_smooth_px), int(p.ridge_max_gap_px))
             hole = None  # not materialised (saves a full-image lookup)
             dmap = np.where(valid, d, np.nan) if mask is not None else d
             return edges, labels, areas, ok, hole, dmap
@@ -616,9 +637,12 @@ class WaveLineDetector:
             att_std = math.radians(p.nominal_attitude_std_deg)
 
         # unit normal of the horizon in the image, pointing down (towards the sea)
-        hs = slope if horizon is not None else horizon_from_attitude(roll, pitch, camera)[0]
+        hs, hi = (slope, intercept) if horizon is not None else horizon_from_attitude(roll, pitch, camera)
         self._normal = np.array([-hs, 1.0]) / math.hypot(hs, 1.0)
-        edges, labels, areas, ok, hole, dmap = self._edges(image, mask, below, top_band)
+        # elevation of a pixel up to a constant: -scale (v - v_horizon) / d, the drop below the camera
+        ridge_scale = camera.disparity_focal * camera.baseline * math.cos(pitch) / (camera.fy * math.hypot(1.0, hs))
+        edges, labels, areas, ok, hole, dmap = self._edges(
+            image, mask, below, top_band, hs * np.arange(w, dtype=np.float64) + hi, ridge_scale)
         if below is not None:
             edges &= below
         self.last_edges = edges
@@ -806,6 +830,8 @@ def warm_up(params: WaveLineParams | None = None) -> float:
     line_segments.disparity_at_line(d, 40.0, 219.5, 500.0, 219.5, 2.0, 6.0, 5)
     labels = np.zeros(d.shape, np.int32)
     line_segments.hole_area_behind(labels, np.zeros(1), np.zeros(1, bool), 40.0, 219.5, 500.0, 219.5)
+    valid = np.isfinite(d)
+    line_segments.elevation_ridges(d, valid, valid, np.full(d.shape[1], 180.0), 0.12, 0.08, 4, 3)
     return time.perf_counter() - t0
 
 

@@ -43,6 +43,11 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     assert m['precision'] >= 0.75
     assert m['recall'] >= 0.6
     assert m['range_rel_error_median'] <= 0.15
+    # the lines beat the same lines moved 6 px off their crests (chance level: measured precision
+    # 0.66, recall 0.32; far away, where crests lie a few px apart, chance alone scores 0.9)
+    ctl = m['lines_shifted_control']
+    assert ctl['shift_px'] == 6.0
+    assert m['precision'] >= ctl['precision'] + 0.15 and m['recall'] >= ctl['recall'] + 0.2
     by = m['by_input']
     assert abs(by['disparity']['precision'] - m['precision']) <= 0.1
     assert abs(by['disparity']['recall'] - m['recall']) <= 0.1

@@ -56,6 +56,10 @@ Definitions (images: rectified left image, px, u right, v down):
   crest speeds up and slows down in its group, so even a tracker that knew the range and speed
   exactly would be off by this much by extrapolating them; it is the reference for the track
   error at long TTI.
+* Chance level (``lines_shifted_control``): the graph's lines moved by twice ``max_dist_px`` up and
+  down, scored the same way.  Far away the crests lie a few px apart in the image, so a line off
+  its crest still matches another one there: where this control scores nearly as well as the
+  lines themselves, the line scores do not show that the detector finds the crests.
 * Id switches: per truth wave, the time-ordered ids of its associated confirmed tracks; every
   change of id counts one (a, a, b, b, a = 2).
 * By input: WaveLineDetector (parameters of the package's config/wave_lines.yaml) run here on
@@ -693,6 +697,17 @@ def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None =
         score_lines(recorded, stamp, segs, [ln.range for ln in msg.lines])
     if recorded.n_frames == 0:
         raise ValueError(f"{bag}: no /waves/lines message has a /truth/waves of the same stamp")
+    # chance level: the same lines moved off their crests by twice the match distance, up and
+    # down; where crests lie a few px apart (far away) these still match, and the scores there
+    # say little about the detector
+    shift = 2.0 * params.max_dist_px
+    shifted = LineScores(params)
+    for stamp, msg in sorted(data["/waves/lines"].items()):
+        if stamp in truth:
+            for dv in (-shift, shift):
+                segs = [Segment(ln.u1, ln.v1 + dv, ln.u2, ln.v2 + dv) for ln in msg.lines]
+                score_lines(shifted, stamp, segs, [math.nan] * len(segs))
+    chance = shifted.summary()
 
     tracks = TrackScores(params)
     for stamp, msg in sorted(data["/waves/tracks"].items()):
@@ -725,6 +740,9 @@ def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None =
         "tti_abs_error_median_ci95_s": trk_sum["tti_abs_error_median_ci95_s"],
         "n_tti_waves": trk_sum["n_tti_waves"],
         "lines": line_sum,
+        "lines_shifted_control": {"shift_px": shift, "precision": chance["precision"], "recall": chance["recall"],
+                                  "precision_by_range": chance["precision_by_range"],
+                                  "recall_by_range": chance["recall_by_range"]},
         "tracks": trk_sum,
         "max_range_m": params.max_range_m,
         "match": {"max_dist_px": params.max_dist_px, "max_angle_deg": params.max_angle_deg,
@@ -811,8 +829,15 @@ def print_table(out: dict) -> None:
         else:
             print(f"  {'offline ' + src:<22}{_fmt(s['precision']):>10}{_fmt(s['recall']):>8}"
                   f"{_fmt(s['recall_hiding']):>9}{_fmt(s['range_rel_error_median']):>10}{s['n_detections']:>11}")
+    def by_range(d):
+        return "{" + ", ".join(f"{k}: {_fmt(v, '.2f')}" for k, v in d.items()) + "}"
     print(f"  frames {out['n_frames']}, in-range truth crests {out['n_truth_crests']}, "
-          f"recall by range {ln['recall_by_range']}")
+          f"recall by range {by_range(ln['recall_by_range'])}, precision by range {by_range(ln['precision_by_range'])}")
+    ctl = out.get("lines_shifted_control")
+    if ctl:
+        print(f"  chance level, the graph's lines moved {ctl['shift_px']:g} px up and down: precision "
+              f"{_fmt(ctl['precision'])}, recall {_fmt(ctl['recall'])}; by range: recall "
+              f"{by_range(ctl['recall_by_range'])}, precision {by_range(ctl['precision_by_range'])}")
     bad = {k: v for k, v in out.get("duplicate_stamps", {}).items() if k.startswith("/waves")}
     if bad:
         print(f"  WARNING: repeated stamps {bad} (kept the first): another graph on this ROS domain?")

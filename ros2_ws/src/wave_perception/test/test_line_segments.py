@@ -129,6 +129,7 @@ def test_disparity_at_line_reads_the_plane_under_the_line():
 
 
 def test_disparity_edges_under_holes_and_at_jumps():
+    VH0 = np.full(60, -100.0)
     d = np.full((40, 60), 5.0, np.float32)
     valid = np.ones(d.shape, bool)
     valid[10:15, 5:20] = False  # a hole: its lower boundary is row 15
@@ -136,12 +137,29 @@ def test_disparity_edges_under_holes_and_at_jumps():
     labels = np.zeros(d.shape, np.int32)
     labels[10:15, 5:20] = 1
     below = np.ones(d.shape, bool)
-    edges = ls.disparity_edges(d, valid, labels, np.array([False, True]), below, 0.2, 0.08)
+    edges = ls.disparity_edges(d, valid, labels, np.array([False, True]), below, 0.2, 0.08, VH0, False)
     assert set(zip(*np.nonzero(edges))) == {(15, u) for u in range(5, 20)} | {(25, u) for u in range(30, 50)}
     # a hole that does not qualify, a step below the thresholds, or above the horizon: no edge
-    assert not ls.disparity_edges(d, valid, labels, np.array([False, False]), below, 2.0, 0.08).any()
+    assert not ls.disparity_edges(d, valid, labels, np.array([False, False]), below, 2.0, 0.08, VH0, False).any()
     below[:30] = False
-    assert not ls.disparity_edges(d, valid, labels, np.array([False, True]), below, 0.2, 0.08).any()
+    assert not ls.disparity_edges(d, valid, labels, np.array([False, True]), below, 0.2, 0.08, VH0, False).any()
+
+
+def test_disparity_jumps_over_the_sea_gradient():
+    # a flat sea seen from 0.5 m (horizon at row 0): d = 0.24 px per row below the horizon; beyond
+    # 3 px (17.6 m for f 440 px, B 0.12 m) that growth alone passes jump_rel 0.08 x d, and every
+    # row there is a "jump". Measured over the sea's own growth, only the crest's 2 px step is.
+    rows = np.arange(80, dtype=np.float32)
+    d = np.repeat((0.24 * rows)[:, None], 60, axis=1).astype(np.float32)
+    d[50:, 20:40] += 2.0  # a crest at row 50 in front of farther water
+    valid = d > 0
+    labels = np.zeros(d.shape, np.int32)
+    below = np.ones(d.shape, bool)
+    vh = np.zeros(60)
+    plain = ls.disparity_edges(d, valid, labels, np.array([False]), below, 0.2, 0.08, vh, False)
+    assert plain[2:12].all()  # d < 3 px: all of the far field
+    over = ls.disparity_edges(d, valid, labels, np.array([False]), below, 0.2, 0.08, vh, True)
+    assert set(zip(*np.nonzero(over))) == {(50, u) for u in range(20, 40)}
 
 
 def test_hole_area_behind_is_the_hole_most_of_the_line_hides():

@@ -356,11 +356,14 @@ def segments_from_standard(pts, raw, v_shift, band, max_gap, min_length, merge_t
 
 
 @njit_cached
-def disparity_edges(d, valid, labels, ok, below, jump_min, jump_rel):
+def disparity_edges(d, valid, labels, ok, below, jump_min, jump_rel, vh, over_sea_gradient):
     """Crest edge map (bool, H x W) of a disparity map d (px, float32): a valid pixel below the
     horizon (below) that lies under a qualifying hole pixel (ok[labels] of the row above), or
     whose disparity exceeds the one above by more than jump_min px and jump_rel x its own (near
-    crest below, far water above; both valid).  jump_min <= 0 turns the jump cue off."""
+    crest below, far water above; both valid).  jump_min <= 0 turns the jump cue off.
+    over_sea_gradient: measure the step beyond the flat sea's own, d / (v - vh[u]) per row (a flat
+    sea's disparity grows linearly from the horizon row vh; far away that growth alone exceeds
+    jump_rel x d)."""
     h, w = d.shape
     edges = np.zeros((h, w), np.bool_)
     for v in range(1, h):
@@ -371,6 +374,8 @@ def disparity_edges(d, valid, labels, ok, below, jump_min, jump_rel):
                 edges[v, u] = ok[labels[v - 1, u]]
             elif jump_min > 0:
                 step = d[v, u] - d[v - 1, u]  # a float32 difference (the map's type), compared in float64
+                if over_sea_gradient and v - vh[u] > 1.0:
+                    step -= d[v, u] / (v - vh[u])
                 edges[v, u] = step > jump_min and step > jump_rel * d[v, u]
     return edges
 

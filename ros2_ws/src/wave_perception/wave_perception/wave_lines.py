@@ -283,6 +283,7 @@ class WaveLineParams:
     #   vertical rig). Without a horizon, regions touching the image top (sky) are always dropped.
     jump_min_px: float = 0.2  # px, minimum near-to-far disparity step (0 disables jumps)
     jump_rel: float = 0.08  # step must also exceed this fraction of the near disparity
+    jump_over_sea_gradient: bool = False  # measure the step beyond a flat sea's own row-to-row growth
     ridge_prominence_m: float = 0.0  # m, disparity source: also mark crest ridges that hide no water,
     # elevation maxima standing this far above the troughs on both sides along a column (0 = off)
     ridge_smooth_px: int = 4  # px, half-width of the horizontal average of the elevation for ridges
@@ -493,8 +494,8 @@ class WaveLineDetector:
             invalid = ~valid
             labels, areas, ok = self._holes(invalid, below, top_band)
             below_or_all = np.ones((h, w), bool) if below is None else below
-            edges = line_segments.disparity_edges(d, valid, labels, ok, below_or_all,
-                                                  float(p.jump_min_px), float(p.jump_rel))
+            edges = line_segments.disparity_edges(d, valid, labels, ok, below_or_all, float(p.jump_min_px),
+                                                  float(p.jump_rel), vh, bool(p.jump_over_sea_gradient))
             if p.ridge_prominence_m > 0:
                 # crests that hide nothing (near ones, seen from above) leave no hole or jump
                 edges |= line_segments.elevation_ridges(

@@ -21,9 +21,15 @@ Pipeline of :meth:`WaveLineDetector.detect`:
      hide nothing (near ones, seen from above): the surface elevation up to a constant,
      -f B cos(pitch) (v - v_horizon) / (f_y d), averaged over 2 ``ridge_smooth_px`` + 1 columns,
      has along each column maxima standing that far above a trough in front and one beyond
-     (:func:`line_segments.elevation_ridges`).  Off by default: on seven 30 s scenes at 0.5 m,
-     0.08 m raised recall from 0.776 to 0.808 at the same precision (0.923 / 0.926) but the median
-     TTI error at 2 s rose from 0.22 s (95 % interval 0.17-0.47) to 0.49 s (0.35-0.65).
+     (:func:`line_segments.elevation_ridges`).  Off by default: on fifteen 30 s scenes at 0.5 m,
+     0.08 m raised recall from 0.783 to 0.816 at the same precision (0.924 / 0.923) but the median
+     TTI error at 2 s rose from 0.22 s (95 % interval 0.18-0.36) to 0.41 s (0.31-0.52), and it
+     costs 1.3 ms per frame.
+     ``jump_over_sea_gradient`` measures each jump beyond a flat sea's own row-to-row growth
+     d / (v - v_horizon), which alone passes ``jump_rel`` x d beyond about 18 m at 0.5 m.  Off by
+     default: it removed every confirmed phantom track on a calm 20 s scene (Hs 2 cm: 7 -> 0), but
+     on seven 30 s scenes it cost recall (0.776 -> 0.63-0.78 over jump_min_px 0.1-0.2 and jump_rel
+     0.04-0.08) and the median TTI error at 2 s rose to 0.36-0.51 s.
    * ``confidence``: Canny on the 8-bit confidence map, keeping only edges where the confidence
      increases downwards (the lower boundary of a low-confidence region); holes = connected
      regions with confidence < ``confidence_threshold``.

@@ -196,19 +196,21 @@ def test_median_interval_resamples_whole_waves():
     assert lo < 0.205 < hi and hi - lo < 0.2
     assert median_ci_by_cluster(values, range(40)) == (lo, hi)  # fixed seed: reproducible
     assert median_ci_by_cluster([], []) is None
+    assert median_ci_by_cluster([0.1, 0.2, 5.0], ['a'] * 3) is None  # one wave: no interval
     with pytest.raises(ValueError, match='cluster keys'):
         median_ci_by_cluster([1.0], [])
 
 
 def test_track_scores_interval_counts_waves_per_bag():
-    # the same wave id in two bags is two waves
+    # the same wave id in two bags is two waves, tracked by a track of each bag (no id switch)
     sc = TrackScores(EvalParams())
     for scene in range(2):
         for k in range(5):
-            sc.add([Track(3, True, 10.0 - 0.5 * k, 0.0, 5.0, 2.0 - 0.1 * k + 0.2 * scene)],
+            sc.add([Track(3 + 4 * scene, True, 10.0 - 0.5 * k, 0.0, 5.0, 2.0 - 0.1 * k + 0.2 * scene)],
                    [Wave(1, 10.0 - 0.5 * k, 5.0, 2.0 - 0.1 * k, 0.3)])
         sc.next_scene()
     s = sc.summary()
+    assert s["id_switches"] == 0 and s["n_truth_waves_tracked"] == 2 and s["n_confirmed_tracks"] == 2
     assert s["n_tti_waves"]["2"] == 2 and s["n_tti_samples"]["2"] == 6  # TTI 2.0, 1.9, 1.8 s per bag
     lo, hi = s["tti_abs_error_median_ci95_s"]["2"]
     assert lo == pytest.approx(0.0, abs=1e-9) and hi == pytest.approx(0.2)

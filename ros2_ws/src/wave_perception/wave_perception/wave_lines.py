@@ -289,14 +289,15 @@ class WaveLineParams:
     #   vertical rig). Without a horizon, regions touching the image top (sky) are always dropped.
     jump_min_px: float = 0.2  # px, minimum near-to-far disparity step (0 disables jumps)
     jump_rel: float = 0.08  # step must also exceed this fraction of the near disparity
-    jump_over_sea_gradient: bool = False  # measure the step beyond a flat sea's own row-to-row growth
-    ridge_prominence_m: float = 0.0  # m, disparity source: also mark crest ridges that hide no water,
-    # elevation maxima standing this far above the troughs on both sides along a column (0 = off)
-    ridge_smooth_px: int = 4  # px, half-width of the horizontal average of the elevation for ridges
-    ridge_max_gap_px: int = 3  # px, invalid rows a ridge's column profile may skip
     #   (with the matcher's sub-pixel equalisation; 30 s scene at 0.5 m: 0.1 gave precision /
     #   recall 0.92 / 0.77, 0.08 0.89 / 0.81, 0.065 0.83 / 0.84; at 1 m 0.97 / 0.34, 0.90 / 0.47,
     #   0.78 / 0.52)
+    jump_over_sea_gradient: bool = False  # measure the step beyond a flat sea's own row-to-row growth
+    ridge_prominence_m: float = 0.0  # m, disparity source: mark crest ridges this prominent (0 = off)
+    #   (elevation maxima standing this far above the troughs on both sides along a column: crests
+    #   that hide no water)
+    ridge_smooth_px: int = 4  # px, half-width of the horizontal average of the elevation for ridges
+    ridge_max_gap_px: int = 3  # px, invalid rows a ridge's column profile may skip
     blur_sigma: float = 1.0  # px, Gaussian blur before Canny (confidence / rgb)
     canny_low: float = 40.0  # Canny hysteresis thresholds on 8-bit images
     canny_high: float = 120.0

@@ -43,6 +43,8 @@ PARAM_DESCRIPTIONS = {
     'max_lines': 'most lines published per frame (longest first)',
     'direction_filter': 'reject lines far from the tracked dominant crest direction (seed 001)',
     'disparity_min_samples': 'valid disparity samples below a line needed for a disparity range',
+    'ridge_prominence_m': 'm, disparity source: also mark crest ridges that hide no water, elevation maxima '
+                          'standing this far above the troughs on both sides along a column (0 = off)',
 }
 REFERENCES = {'none': TrackedWaveArray.REFERENCE_NONE, 'horizon': TrackedWaveArray.REFERENCE_HORIZON,
               'imu': TrackedWaveArray.REFERENCE_IMU}

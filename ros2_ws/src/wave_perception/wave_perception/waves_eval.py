@@ -47,7 +47,7 @@ Definitions (images: rectified left image, px, u right, v down):
   median that resamples whole truth waves (a wave's samples in consecutive frames are not
   independent), 2000 resamples with a fixed seed; ``n_tti_waves`` counts the waves in the bin.  A
   bin of a few waves gives a wide interval: two medians whose intervals overlap are not shown to
-  differ.
+  differ.  A bin of a single wave has no interval (null).
 * Coverage (``tti_coverage``): per TTI bin, the share of arriving truth waves at least
   ``min_height_m`` high (one sample per wave and frame) that a confirmed track is associated with.
   The TTI errors above come only from waves a confirmed track is associated with (of any height).
@@ -59,7 +59,8 @@ Definitions (images: rectified left image, px, u right, v down):
 * Chance level (``lines_shifted_control``): the graph's lines moved by twice ``max_dist_px`` up and
   down, scored the same way.  Far away the crests lie a few px apart in the image, so a line off
   its crest still matches another one there: where this control scores nearly as well as the
-  lines themselves, the line scores do not show that the detector finds the crests.
+  lines themselves, the line scores do not show that the detector finds the crests.  (Both
+  moved copies count: recall is their mean; a copy moved above the horizon is ignored, not false.)
 * Id switches: per truth wave, the time-ordered ids of its associated confirmed tracks; every
   change of id counts one (a, a, b, b, a = 2).
 * By input: WaveLineDetector (parameters of the package's config/wave_lines.yaml) run here on
@@ -361,15 +362,16 @@ def tti_bins(truth_tti: Iterable[float], abs_err: Iterable[float], centres=TTI_C
 def median_ci_by_cluster(values: Iterable[float], clusters: Iterable, n_boot: int = 2000,
                          level: float = 0.95, seed: int = 0) -> tuple[float, float] | None:
     """Bootstrap interval (lo, hi) of the median of values that resamples whole clusters (e.g. the
-    samples of one truth wave) with replacement; None without values.  Deterministic (seed)."""
+    samples of one truth wave) with replacement; None with fewer than two clusters.  Deterministic
+    (seed)."""
     v = np.asarray(list(values), float)
     keys = list(clusters)
     if v.size != len(keys):
         raise ValueError(f"median_ci_by_cluster: {v.size} values but {len(keys)} cluster keys")
-    if v.size == 0:
-        return None
     index: dict = {}
-    idx = np.array([index.setdefault(k, len(index)) for k in keys])
+    idx = np.array([index.setdefault(k, len(index)) for k in keys], dtype=int)
+    if len(index) < 2:
+        return None  # one wave: every resample is that wave, which says nothing about the spread
     groups = [v[idx == g] for g in range(len(index))]
     rng = np.random.default_rng(seed)
     draws = rng.integers(0, len(groups), size=(n_boot, len(groups)))
@@ -412,10 +414,10 @@ class TrackScores:
     cover_truth: list = field(default_factory=list)  # s, TTI of each arriving scored truth wave sample
     cover_hit: list = field(default_factory=list)  # 1 if a confirmed track was associated with it
     tti_wave: list = field(default_factory=list)  # (scene, truth wave id) of each tti_err sample
-    scene: int = 0  # bump (next_scene) when pooling several bags: wave ids restart per bag
+    scene: int = 0  # bump (next_scene) when pooling several bags: wave and track ids restart per bag
 
     def next_scene(self) -> None:
-        """Start scoring another bag: its truth wave ids are other waves than this one's."""
+        """Start scoring another bag: its truth wave and track ids are other waves and tracks."""
         self.scene += 1
 
     def add(self, tracks: Sequence[Track], waves: Sequence[Wave]) -> None:
@@ -423,7 +425,7 @@ class TrackScores:
         self.n_frames += 1
         conf = [t for t in tracks if t.confirmed]
         self.n_confirmed += len(conf)
-        self.confirmed_ids.update(t.id for t in conf)
+        self.confirmed_ids.update((self.scene, t.id) for t in conf)
         pairs = associate(tracks, waves, self.params)
         tracked = {id(w) for _, w in pairs}
         for w in waves:
@@ -432,7 +434,7 @@ class TrackScores:
                 self.cover_hit.append(1.0 if id(w) in tracked else 0.0)
         for t, w in pairs:
             self.n_associated += 1
-            self.sequences.setdefault(w.id, []).append(t.id)
+            self.sequences.setdefault((self.scene, w.id), []).append(t.id)
             self.speed_pairs.append((t.closing_speed, w.closing_speed))
             self.range_pairs.append((t.range * math.cos(t.bearing) if math.isfinite(t.bearing) else t.range,
                                      w.range))

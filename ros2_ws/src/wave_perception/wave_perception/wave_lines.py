@@ -28,8 +28,9 @@ Pipeline of :meth:`WaveLineDetector.detect`:
      ``jump_over_sea_gradient`` measures each jump beyond a flat sea's own row-to-row growth
      d / (v - v_horizon), which alone passes ``jump_rel`` x d beyond about 18 m at 0.5 m.  Off by
      default: it removed every confirmed phantom track on a calm 20 s scene (Hs 2 cm: 7 -> 0), but
-     on seven 30 s scenes it cost recall (0.776 -> 0.63-0.78 over jump_min_px 0.1-0.2 and jump_rel
-     0.04-0.08) and the median TTI error at 2 s rose to 0.36-0.51 s.
+     on seven 30 s scenes, over jump_min_px 0.1-0.2 and jump_rel 0.04-0.08, precision / recall
+     went from 0.923 / 0.776 to 0.87-0.96 / 0.62-0.78 and the median TTI error at 2 s rose from
+     0.22 s to 0.36-0.51 s.
    * ``confidence``: Canny on the 8-bit confidence map, keeping only edges where the confidence
      increases downwards (the lower boundary of a low-confidence region); holes = connected
      regions with confidence < ``confidence_threshold``.

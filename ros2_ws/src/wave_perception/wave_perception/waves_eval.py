@@ -340,6 +340,12 @@ def count_id_switches(sequences: dict) -> int:
     return n
 
 
+def in_tti_bin(truth_tti: np.ndarray, centre: float, half_width: float) -> np.ndarray:
+    """bool mask of the samples whose truth TTI (s) lies in the bin centre +- half_width."""
+    t = np.asarray(truth_tti, float)
+    return np.isfinite(t) & (np.abs(t - centre) <= half_width)
+
+
 def tti_bins(truth_tti: Iterable[float], abs_err: Iterable[float], centres=TTI_CENTRES,
              half_width: float = 0.25) -> dict:
     """{key: (median, p90, n)} of |TTI error| (s) for samples with |truth - centre| <= half_width;
@@ -350,7 +356,7 @@ def tti_bins(truth_tti: Iterable[float], abs_err: Iterable[float], centres=TTI_C
         raise ValueError(f"tti_bins: truth_tti and abs_err differ in length ({t.size} vs {e.size})")
     out = {}
     for c in centres:
-        sel = np.isfinite(t) & np.isfinite(e) & (np.abs(t - c) <= half_width)
+        sel = in_tti_bin(t, c, half_width) & np.isfinite(e)
         key = f"{c:g}"
         if sel.any():
             out[key] = (float(np.median(e[sel])), float(np.percentile(e[sel], 90)), int(sel.sum()))
@@ -410,7 +416,7 @@ class TrackScores:
     kin_err: list = field(default_factory=list)
     speed_pairs: list = field(default_factory=list)  # (track, truth) closing speeds, m/s
     range_pairs: list = field(default_factory=list)  # (track along-heading range, truth range), m
-    sequences: dict = field(default_factory=dict)  # truth wave id -> [track id, ...]
+    sequences: dict = field(default_factory=dict)  # (scene, truth wave id) -> [track id, ...]
     cover_truth: list = field(default_factory=list)  # s, TTI of each arriving scored truth wave sample
     cover_hit: list = field(default_factory=list)  # 1 if a confirmed track was associated with it
     tti_wave: list = field(default_factory=list)  # (scene, truth wave id) of each tti_err sample
@@ -453,20 +459,18 @@ class TrackScores:
 
     def summary(self) -> dict:
         """Metrics and counts as a JSON-ready dict."""
+        hw = self.params.tti_half_width_s
         # an infinite error (track not approaching) stays in the bin as a huge one (JSON has no inf)
-        bins = tti_bins(self.tti_truth, [e if math.isfinite(e) else 1e6 for e in self.tti_err],
-                        half_width=self.params.tti_half_width_s)
-        kbins = tti_bins(self.kin_truth, [e if math.isfinite(e) else 1e6 for e in self.kin_err],
-                         half_width=self.params.tti_half_width_s)
-        tt = np.asarray(self.tti_truth, float)
         errs = np.array([e if math.isfinite(e) else 1e6 for e in self.tti_err], float)
+        bins = tti_bins(self.tti_truth, errs, half_width=hw)
+        kbins = tti_bins(self.kin_truth, [e if math.isfinite(e) else 1e6 for e in self.kin_err], half_width=hw)
         ci, n_waves = {}, {}
         for c, k in zip(TTI_CENTRES, TTI_KEYS):
-            sel = np.flatnonzero(np.abs(tt - c) <= self.params.tti_half_width_s) if tt.size else []
-            ci[k] = median_ci_by_cluster(errs[sel], [self.tti_wave[i] for i in sel]) if len(sel) else None
+            sel = np.flatnonzero(in_tti_bin(self.tti_truth, c, hw))
+            ci[k] = median_ci_by_cluster(errs[sel], [self.tti_wave[i] for i in sel]) if sel.size else None
             n_waves[k] = len({self.tti_wave[i] for i in sel})
-        cover_t, cover_h = np.asarray(self.cover_truth, float), np.asarray(self.cover_hit, float)
-        in_bin = {f"{c:g}": np.abs(cover_t - c) <= self.params.tti_half_width_s for c in TTI_CENTRES}
+        cover_h = np.asarray(self.cover_hit, float)
+        in_bin = {k: in_tti_bin(self.cover_truth, c, hw) for c, k in zip(TTI_CENTRES, TTI_KEYS)}
         sp = np.asarray(self.speed_pairs, float).reshape(-1, 2)
         rp = np.asarray(self.range_pairs, float).reshape(-1, 2)
         approaching = sp[:, 1] > 0 if sp.size else np.zeros(0, bool)

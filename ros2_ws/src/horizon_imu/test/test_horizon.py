@@ -162,6 +162,20 @@ def test_float_input_and_bright_sky_polarity():
     assert (not res.valid) or line_error_px(res, slope, intercept) > 3.0
 
 
+@pytest.mark.parametrize("sea", [140.0, 170.0])
+def test_bright_sky_brightening_towards_the_horizon_is_found_on_its_step(sea):
+    # the simulator's sky (and a hazy daylight one) brightens downwards to the horizon, then the
+    # darker sea: in auto mode the ringing of that step in the background-removed gradient looks
+    # like a dark-sky edge a few px higher, and the topmost line used to win (9 px off here on
+    # 2 of 5 frames; on the simulated sea 6 px on most frames)
+    slope, intercept = 0.02, 150.0
+    for seed in range(5):
+        img = render(slope, intercept, sky=(150.0, 250.0), sea=sea, seed=seed)
+        res = HorizonDetector(HorizonParams()).detect(img, None)
+        assert res.valid
+        assert line_error_px(res, slope, intercept) <= 1.0, seed
+
+
 def test_seed_canny_baseline_works_on_high_contrast_but_not_on_ir():
     # the seed's method (Canny + first edge from the top in 4 columns) on an easy scene
     slope, intercept = 0.05, 120.3

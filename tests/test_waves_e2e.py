@@ -58,14 +58,17 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     # tracks: confirmed tracks exist and those on truth waves approach, at the truth's range
     tr = m['tracks']
     assert tr['n_confirmed_tracks'] >= 2  # measured 5
-    assert tr['n_associated_samples'] >= 5  # measured 13-16
+    assert tr['n_associated_samples'] >= 5  # measured 6-10
     assert tr['closing_speed_positive_fraction'] >= 0.8  # measured 1.0
-    assert tr['track_range_abs_error_median_m'] <= 1.5  # m, measured 0.65-0.70
-    # TTI against the simulator's arrival times. On this 3 s bag every track is young (a track
-    # confirms once its speed std is <= 1.25 m/s, after about 1 s): measured medians 0.35-1.31 s at
-    # 2 s and 1.57 s at 3 s; the 30 s scenes of the issue notes measure 0.1-0.4 s at 2 s.
+    assert tr['track_range_abs_error_median_m'] <= 1.5  # m, measured 0.18-0.69
+    # TTI against the simulator's arrival times, over every associated sample of an arriving wave.
+    # On this 3 s bag every track is young (a track confirms once its speed is certain, after about
+    # 1 s), and whether the track on the 10 m wave confirms at 0.9 s (TTI 2 s) or 1.3 s (1.6 s,
+    # between the +-0.25 s bins) depends on the first frames the graph receives: measured 6-10
+    # samples, medians 0.15-0.3 s; the 30 s scenes of the issue notes measure 0.2-0.4 s at 2 s.
+    assert tr['n_tti_samples_all'] >= 4, 'no confirmed track was associated with a truth wave that arrives'
+    assert tr['tti_abs_error_median_all_s'] <= 0.6
     tti = {k: v for k, v in m['tti_abs_error_median_s'].items() if v is not None}
-    assert tti, 'no confirmed track was associated with a truth wave that arrives'
     assert all(v <= 2.5 for v in tti.values()), m['tti_abs_error_median_s']
 
 

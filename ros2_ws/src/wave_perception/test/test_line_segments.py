@@ -2,6 +2,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from wave_perception import line_segments as ls
 
@@ -282,3 +283,37 @@ def test_elevation_ridges_need_the_prominence_on_both_sides():
     d2[v_c + 1:v_c + 9] = 0.0
     r2 = ls.elevation_ridges(d2, d2 > 0, below, vh, 0.12, 0.02, 2, 3)
     assert r2[:v_c + 1, 32].sum() < r_full[:v_c + 1, 32].sum()
+
+
+def test_crest_height_from_the_disparity_in_front_of_the_crest():
+    # ray-marched long-crested swell under a level camera 0.5 m up: a crest line read against the
+    # trough half a wavelength in front gives the trough-to-crest height (2 amp)
+    from wave_perception.wave_lines import camera_rotation
+
+    rot = camera_rotation(0.0, 0.0)
+    f, fb = 440.0, 440.0 * 0.12
+
+    def height(d, row, line_range, window):
+        v = math.ceil(row - 0.5) - 0.5  # the boundary above the crest top's first row
+        return ls.crest_height(d, 0.0, v, 63.0, v, rot, f, f, 32.0, 10.0, fb, 0.5, line_range, window, 96, 3)
+
+    for amp in (0.1, 0.05):
+        d, rows, xs = _swell_disparity(amp=amp, wavelength=14.0, phase_m=4.0, rows=260)
+        k = int(np.flatnonzero(np.isclose(xs, 18.0))[0])
+        ok, hgt = height(d, rows[k], 18.0, 7.0)
+        assert ok and hgt == pytest.approx(2 * amp, abs=0.01), (amp, hgt)
+        # the crest at 4 m has its trough behind the camera: only part of the face is in view
+        ok, hgt = height(d, rows[0], 4.0, 7.0)
+        assert ok and hgt < 0.7 * 2 * amp
+    # a flat sea with 0.05 px matcher noise: a few mm at most
+    rng = np.random.default_rng(0)
+    v = np.arange(260)[:, None] - 10.0
+    flat = np.where(v > 0, 0.12 * f / 0.5 / f * v, 0.0) + rng.normal(0.0, 0.05, (260, 64))
+    flat = np.where(v > 0, flat, np.nan).astype(np.float32)
+    for r in (5.0, 10.0, 20.0):
+        ok, hgt = height(flat, 10.0 + f * 0.5 / r, r, 7.0)
+        assert ok and hgt < 0.01, (r, hgt)
+    # nothing valid in front (all invalid below the line): unknown
+    hole = flat.copy()
+    hole[60:] = np.nan
+    assert not height(hole, 60.0, 4.5, 7.0)[0]

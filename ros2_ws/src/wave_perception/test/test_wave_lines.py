@@ -310,6 +310,26 @@ def test_crest_that_hides_nothing_is_found_by_its_elevation_ridge():
         assert np.abs(crest_row - vm).min() <= 1.0, (vm, crest_row)
 
 
+def test_lines_carry_their_crest_height_and_low_crests_can_be_dropped():
+    # 30 cm high, 14 m long waves seen from 1.5 m: the crests at 16 and 30 m give lines whose
+    # height, read against the trough in front, is near the truth
+    d, crest_range, _ = swell_disparity(amp=0.15, wavelength=14.0, phase_m=2.0)
+    res = WaveLineDetector().detect(d, camera=CAM, horizon=HORIZON)
+    near = [ln for ln in res.lines if ln.range < 35.0]
+    assert len(near) == 2, [(ln.range, ln.crest_height) for ln in res.lines]
+    for ln in near:
+        assert 0.2 <= ln.crest_height <= 0.32, (ln.range, ln.crest_height)
+    # beyond, the trough in front is hidden or too few rows away: unknown, not zero
+    assert any(not math.isfinite(ln.crest_height) for ln in res.lines if ln.range > 40.0)
+    kept = WaveLineDetector(WaveLineParams(min_crest_height_m=0.15)).detect(d, camera=CAM, horizon=HORIZON)
+    assert len([ln for ln in kept.lines if ln.range < 35.0]) == 2
+    cut = WaveLineDetector(WaveLineParams(min_crest_height_m=0.35)).detect(d, camera=CAM, horizon=HORIZON)
+    assert not [ln for ln in cut.lines if ln.range < 35.0]
+    # lines of unknown height are kept
+    unknown = [ln.range for ln in res.lines if not math.isfinite(ln.crest_height)]
+    assert unknown and [ln.range for ln in cut.lines if not math.isfinite(ln.crest_height)] == unknown
+
+
 def test_confidence_and_grey_sources():
     d, truth = scene(with_clutter=False)
     conf = np.where(np.isfinite(d), 0.9, 0.05).astype(np.float32)

@@ -164,6 +164,26 @@ def test_real_wave_in_clutter_is_confirmed_alone():
     assert conf[0].bearing == pytest.approx(0.2) and conf[0].closing_speed == pytest.approx(C_PHASE, abs=0.7)
 
 
+def test_waves_known_to_be_low_are_not_confirmed():
+    # the same approaching crest, its lines reporting a crest height of 1 cm (a calm sea's
+    # ripples), 20 cm, or none: only the low one stays tentative with min_height_m 4 cm
+    ts, _, z, sig = approaching(r0=60.0, t_end=6.0)
+    params = TrackerParams(meas_noise="line", min_height_m=0.04, height_history=5)
+    rng = np.random.default_rng(1)
+    for height, confirmed in ((0.01, False), (0.2, True), (math.nan, True)):
+        trk = WaveTracker(params)
+        heights = height + rng.normal(0.0, 0.01, ts.size)
+        for t, zz, s, hh in zip(ts, z, sig, heights):
+            snap = trk.update(t, [WaveMeasurement(zz, s, 0.0, crest_height=float(hh))])
+        track = max(snap.tracks, key=lambda tr: tr.hits)
+        assert track.confirmed is confirmed, height
+        assert snap.has_next_impact is confirmed
+        if math.isfinite(height):
+            assert track.height == pytest.approx(float(np.median(heights[-5:])))
+        else:
+            assert math.isnan(track.height)
+
+
 def test_lines_beyond_the_rigs_range_precision_are_not_tracked():
     # a crest closing from 60 m at the phase speed, seen with 20 % range noise until 30 m, then
     # with 3 %: no track before 30 m (its speed would be noise), one confirmed track after
@@ -276,7 +296,9 @@ def test_detector_and_tracker_end_to_end_on_an_approaching_crest():
     v, u = np.mgrid[0:H, 0:W].astype(np.float64)
     base = (CAM.fx * CAM.baseline / CAM.camera_height) * (v - CAM.cy) / CAM.fy  # level camera
     base[base <= 0] = np.nan
-    det, trk = WaveLineDetector(), WaveTracker()
+    # the hole is cut into a flat sea: a crest without relief, so the height gate is off here
+    # (and with it on, this "wave" of height 0 is never confirmed)
+    det, trk, gated = WaveLineDetector(), WaveTracker(TrackerParams(min_height_m=0.0)), WaveTracker()
     r0 = 30.0
     for k in range(36):
         t = 0.1 * k
@@ -287,8 +309,10 @@ def test_detector_and_tracker_end_to_end_on_an_approaching_crest():
         res = det.detect(d, camera=CAM, horizon=(0.0, CAM.cy), stamp_s=t)
         assert len(res.lines) == 1 and res.lines[0].range == pytest.approx(r, rel=0.03)
         snap = trk.update(t, measurements_from_lines(res.lines))
+        assert not any(tr.confirmed for tr in gated.update(t, measurements_from_lines(res.lines)).tracks)
     assert len(snap.tracks) == 1 and snap.tracks[0].confirmed and snap.has_next_impact
     tr = snap.tracks[0]
+    assert tr.height == pytest.approx(0.0, abs=0.005)
     assert tr.closing_speed == pytest.approx(C_PHASE, abs=0.3)
     assert tr.time_to_impact == pytest.approx((r0 - C_PHASE * 3.5) / C_PHASE, abs=0.2)
 

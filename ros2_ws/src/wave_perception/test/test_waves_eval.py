@@ -167,6 +167,24 @@ def test_track_scores_tti_error_at_known_truth():
     assert s["closing_speed_positive_fraction"] == 1.0
 
 
+def test_track_heights_and_tracks_never_associated():
+    sc = TrackScores(EvalParams())
+    # track 3 follows wave 1 (0.2 m high) and says 0.15 m; track 4, confirmed, 30 m off every
+    # wave, is a phantom; track 5 is tentative (not counted)
+    for k in range(3):
+        sc.add([Track(3, True, 8.0 - k, 0.0, 5.0, 1.6, height=0.15), Track(4, True, 40.0, 0.0, 1.0, 40.0),
+                Track(5, False, 60.0, 0.0, 1.0, 60.0)], [Wave(1, 8.0 - k, 4.0, 2.0, 0.2)])
+    sc.next_scene()
+    # another bag: its track 3 is another track, never associated (no waves at all: calm sea)
+    sc.add([Track(3, True, 12.0, 0.0, 3.0, 4.0, height=0.02)], [])
+    s = sc.summary()
+    assert s["n_confirmed_tracks"] == 3
+    assert s["n_confirmed_tracks_never_associated"] == 2
+    assert s["track_height_rel_error_signed_median"] == pytest.approx(-0.25)
+    assert s["track_height_rel_error_median"] == pytest.approx(0.25)
+    assert s["n_track_height_samples"] == 3
+
+
 def test_tti_coverage_counts_the_arriving_waves_no_track_reports():
     sc = TrackScores(EvalParams())
     # 2 s bin: two scored waves, one tracked; a small wave (5 cm) and a wave that never arrives

@@ -1,5 +1,6 @@
 """Compiled stages of the wave-line detector: the disparity edge map, the refit of Hough segments
-to edge pixels, collinear merge and growth, and the disparity read under a line.  Plain numba, no
+to edge pixels, collinear merge and growth, the disparity read under a line and the crest's height
+in front of it.  Plain numba, no
 OpenCV and no ROS.
 
 Points are edge-pixel positions (N x 2, float64, columns u and v in px) sorted by v, as
@@ -531,6 +532,15 @@ def _median(x):
 
 
 @njit_cached
+def _pixel_on_line(p0u, p0v, p1u, p1v, t, off, w, h):
+    """(column, row) of the pixel nearest the point at fraction t from p0 to p1, moved off px
+    down the image (negative: up), clamped to a w x h image."""
+    ui = min(max(int(np.rint(p0u + t * (p1u - p0u))), 0), w - 1)
+    vi = min(max(int(np.rint(p0v + t * (p1v - p0v) + off)), 0), h - 1)
+    return ui, vi
+
+
+@njit_cached
 def disparity_at_line(dmap, p0u, p0v, p1u, p1v, off0, off1, min_samples):
     """Disparity (px) of the line p0-p1 at its midpoint, from the valid disparity sampled
     off0..off1 px below it (16 x 3 samples): an affine fit d = a + b (u - um) + c (v - vm) (a
@@ -545,9 +555,7 @@ def disparity_at_line(dmap, p0u, p0v, p1u, p1v, off0, off1, min_samples):
     for i in range(n_off):
         off = off0 + (off1 - off0) * i / (n_off - 1)
         for j in range(n_along):
-            t = j / (n_along - 1)
-            ui = min(max(int(np.rint(p0u + t * (p1u - p0u))), 0), w - 1)
-            vi = min(max(int(np.rint(p0v + t * (p1v - p0v) + off)), 0), h - 1)
+            ui, vi = _pixel_on_line(p0u, p0v, p1u, p1v, j / (n_along - 1), off, w, h)
             dv = dmap[vi, ui]
             if np.isfinite(dv) and dv > 0:
                 a[k, 0], a[k, 1], a[k, 2] = 1.0, ui - um, vi - vm
@@ -577,11 +585,8 @@ def hole_area_behind(labels, areas, ok, p0u, p0v, p1u, p1v):
     found = np.empty(n_along * 3, np.int64)
     k = 0
     for i in range(3):
-        off = -1.0 - i
         for j in range(n_along):
-            t = j / (n_along - 1)
-            ui = min(max(int(np.rint(p0u + t * (p1u - p0u))), 0), w - 1)
-            vi = min(max(int(np.rint(p0v + t * (p1v - p0v) + off)), 0), h - 1)
+            ui, vi = _pixel_on_line(p0u, p0v, p1u, p1v, j / (n_along - 1), -1.0 - i, w, h)
             lab = labels[vi, ui]
             if ok[lab]:
                 found[k] = lab
@@ -595,3 +600,56 @@ def hole_area_behind(labels, areas, ok, p0u, p0v, p1u, p1v):
         if run > best_n:
             best, best_n = found[i], run
     return float(areas[best])
+
+
+@njit_cached
+def crest_height(dmap, p0u, p0v, p1u, p1v, rot, fx, fy, cx, cy, fb, cam_h, line_range, window_m,
+                 n_rows, top_rows):
+    """Trough-to-crest height (m) of the crest on the line p0-p1, from the disparity in front of
+    (below) it.
+
+    Along 32 points of the line, every valid pixel of the n_rows rows from the first one below the
+    line down is triangulated (Z = fb / d, optical ray ((u - cx)/fx, (v - cy)/fy, 1) rotated by
+    rot, optical -> levelled FLU) to its elevation cam_h + z (m, above the plane cam_h below the
+    camera) and horizontal range.  Row by row (k rows below the line) the medians over the points
+    form a profile across the crest; it needs a third of the points valid.  Height = the highest
+    of its first top_rows rows (the crest top) minus its lowest row whose range is at least
+    line_range - window_m (the trough in front).  The medians along the line keep the matcher's
+    noise from deepening the trough.  (ok, height m); not ok without a crest row and a trough row.
+    """
+    h, w = dmap.shape
+    n_along = 32
+    elev = np.empty((n_rows, n_along))
+    rng = np.empty((n_rows, n_along))
+    cnt = np.zeros(n_rows, np.int64)
+    for j in range(n_along):
+        t = j / (n_along - 1)
+        for k in range(n_rows):
+            if p0v + t * (p1v - p0v) + 0.5 + k > h - 0.5:
+                break  # below the image
+            ui, vi = _pixel_on_line(p0u, p0v, p1u, p1v, t, 0.5 + k, w, h)
+            dv = dmap[vi, ui]
+            if not (np.isfinite(dv) and dv > 0):
+                continue
+            z = fb / dv
+            rx, ry = (ui - cx) / fx, (vi - cy) / fy
+            px = z * (rot[0, 0] * rx + rot[0, 1] * ry + rot[0, 2])
+            py = z * (rot[1, 0] * rx + rot[1, 1] * ry + rot[1, 2])
+            pz = z * (rot[2, 0] * rx + rot[2, 1] * ry + rot[2, 2])
+            elev[k, cnt[k]] = cam_h + pz
+            rng[k, cnt[k]] = math.hypot(px, py)
+            cnt[k] += 1
+    need = max(3, n_along // 3)
+    crest = -np.inf
+    trough = np.inf
+    for k in range(n_rows):
+        if cnt[k] < need:
+            continue
+        e = _median(elev[k, :cnt[k]])
+        if k < top_rows and e > crest:
+            crest = e
+        if e < trough and _median(rng[k, :cnt[k]]) >= line_range - window_m:
+            trough = e
+    if not (np.isfinite(crest) and np.isfinite(trough)):
+        return False, 0.0
+    return True, max(crest - trough, 0.0)

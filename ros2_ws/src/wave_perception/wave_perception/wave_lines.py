@@ -50,13 +50,23 @@ Pipeline of :meth:`WaveLineDetector.detect`:
 5. Direction filter against the tracked dominant direction (axial angles, i.e. doubled-angle
    circular statistics; measured relative to the horizon's normal when a horizon is given so
    that camera roll does not look like a change of wave direction).
-6. Per line: range and bearing on the sea plane, hole area, size class, score.
+6. Per line: range and bearing on the sea plane, hole area, size class, crest height, score.
    Range: where the disparity 2..6 px below (in front of) the line is valid, an affine fit of it
    (a plane's disparity is affine in u, v) extrapolated onto the line, triangulated
    (Z = f B / d) and made horizontal with the attitude; range_std = Z^2 sigma_d / (f B).
    Otherwise h / tan(depression) of the line's midpoint, range_std from the line's and the
    horizon's pixel uncertainty and the camera-height uncertainty.  A crest top stands above the
    mean water plane, so the horizon range of a crest of height H is biased far by ~ R H / h.
+   Crest height (with a disparity map): the pixels of up to ``crest_height_rows`` rows below the
+   line are triangulated to their elevation; row by row, the median along the line gives a profile
+   across the crest, and the height is its top minus its lowest row within
+   ``crest_height_window_m`` in front (:func:`line_segments.crest_height`; NaN if either is not
+   in view).  A ray-marched 20 cm swell read at 18 m gives 0.199 m.  On simulated seas (0.5 m,
+   Hs 0.3 m) the lines matched to truth crests read a median 0.09-0.14 m against the truth's
+   0.2 m (the trough in front is partly hidden, the crest's top along the line is not straight),
+   a calm sea (Hs 2 cm) 0.015-0.02 m (p90 0.037 m).  ``min_crest_height_m`` drops lines known
+   lower; off by default: per line the two overlap (15 scenes: 0.03 m gave precision 0.948 against
+   0.924, recall 0.754 against 0.783); the tracker gates on the median of many (see wave_tracker).
    Score = (fraction of the segment covered by edge pixels) x min(1, length /
    score_full_length_px) x (1 - 0.5 deviation / direction_tol).
    A line shorter than ``min_crest_length_m`` on the sea plane (px length x range / fx) is
@@ -254,6 +264,7 @@ class DetectedLine:
     occlusion_area: float = 0.0  # px^2, hole right behind the crest (0 = none found)
     size_class: int = SIZE_UNKNOWN
     score: float = 0.0  # [0, 1]
+    crest_height: float = float("nan")  # m, crest above the trough in front of it (NaN = unknown)
 
     @property
     def length(self) -> float:
@@ -325,6 +336,11 @@ class WaveLineParams:
     #   moved from 0.18 to 0.40 s, within what small changes do to it on 90 s of scenes)
     min_crest_length_m: float = 3.0  # m, shortest line on the sea plane (px length x range / fx); 0 = off
     #   (about 1/5 of the dominant wavelength, 14 m at Tp 3 s)
+    # --- crest height (from the disparity in front of the line)
+    crest_height_window_m: float = 7.0  # m, the trough is sought this far in front of the crest
+    #   (about half the dominant wavelength, 14 m at Tp 3 s)
+    crest_height_rows: int = 96  # px, at most this many rows below the line are read
+    min_crest_height_m: float = 0.0  # m, lines whose crest height is known and lower are dropped; 0 = off
     # --- horizon
     horizon_margin_px: float = 2.0  # lines must lie this far below the horizon
     # --- direction filter
@@ -373,6 +389,10 @@ class WaveLineParams:
         if self.ridge_smooth_px < 0 or self.ridge_max_gap_px < 0:
             raise ValueError(f"params: ridge_smooth_px and ridge_max_gap_px must be >= 0, got "
                              f"{self.ridge_smooth_px}, {self.ridge_max_gap_px}")
+        if not (self.crest_height_window_m > 0 and self.crest_height_rows >= 4 and self.min_crest_height_m >= 0):
+            raise ValueError(f"params: need crest_height_window_m > 0, crest_height_rows >= 4 and "
+                             f"min_crest_height_m >= 0, got {self.crest_height_window_m}, "
+                             f"{self.crest_height_rows}, {self.min_crest_height_m}")
         if not self.min_crest_length_m >= 0:
             raise ValueError(f"params: min_crest_length_m must be >= 0, got {self.min_crest_length_m}")
         if not (self.merge_rho_px >= 0 and self.merge_gap_px >= 0):
@@ -714,6 +734,7 @@ class WaveLineDetector:
                              rho=float(rho), theta=float(theta), score=float(np.clip(score, 0.0, 1.0)))
                 for s, rho, theta, rel, score in geo]
         self._ranges(cand, camera, roll, pitch, att_std, dmap, heave)
+        rot = camera_rotation(roll, pitch)
         lines: list[DetectedLine] = []
         for ln, (s, *_rest) in zip(cand, geo):
             if p.min_crest_length_m > 0 and math.isfinite(ln.range):
@@ -721,6 +742,10 @@ class WaveLineDetector:
                 # are a few cm of water, not a crest
                 if s.length * ln.range / camera.fx < p.min_crest_length_m:
                     continue
+            if dmap is not None:
+                ln.crest_height = self._crest_height(ln, dmap, camera, rot, heave)
+                if p.min_crest_height_m > 0 and ln.crest_height < p.min_crest_height_m:
+                    continue  # False for NaN: a line of unknown height is kept
             if labels is not None:
                 ln.occlusion_area = line_segments.hole_area_behind(
                     labels, areas, ok, float(s.p0[0]), float(s.p0[1]), float(s.p1[0]), float(s.p1[1]))
@@ -759,6 +784,24 @@ class WaveLineDetector:
                 return None
             return ln.occlusion_area * (ln.range / 10.0) ** 2
         return ln.occlusion_area
+
+    def _crest_height(self, ln: DetectedLine, dmap: np.ndarray, camera: CameraModel, rot: np.ndarray,
+                      heave: float) -> float:
+        """m, the line's crest above the trough within crest_height_window_m in front of it
+        (:func:`line_segments.crest_height`); NaN without a range or enough valid disparity."""
+        p = self.params
+        if not (math.isfinite(ln.range) and ln.range > 0):
+            return float("nan")
+        top_rows = 3
+        h = camera.camera_height + heave
+        # rows down to the flat sea's image of range - window (small-angle bound), then the cap
+        near = max(ln.range - p.crest_height_window_m, 0.25)
+        n_rows = int(min(p.crest_height_rows,
+                         max(math.ceil(camera.fy * h * (1.0 / near - 1.0 / ln.range)), 0) + top_rows + 1))
+        ok, height = line_segments.crest_height(
+            dmap, ln.u1, ln.v1, ln.u2, ln.v2, rot, camera.fx, camera.fy, camera.cx, camera.cy,
+            camera.disparity_focal * camera.baseline, h, ln.range, p.crest_height_window_m, n_rows, top_rows)
+        return float(height) if ok else float("nan")
 
     def _ranges(self, lines: list[DetectedLine], camera: CameraModel, roll: float, pitch: float,
                 att_std: float, dmap: np.ndarray | None, heave: float = 0.0) -> None:
@@ -841,6 +884,8 @@ def warm_up(params: WaveLineParams | None = None) -> float:
     line_segments.hole_area_behind(labels, np.zeros(1), np.zeros(1, bool), 40.0, 219.5, 500.0, 219.5)
     valid = np.isfinite(d)
     line_segments.elevation_ridges(d, valid, valid, np.full(d.shape[1], 180.0), 0.12, 0.08, 4, 3)
+    line_segments.crest_height(d, 40.0, 219.5, 500.0, 219.5, camera_rotation(0.0, 0.0), 500.0, 500.0, 320.0,
+                               180.0, 60.0, 1.0, 10.0, 7.0, 40, 3)
     return time.perf_counter() - t0
 
 

@@ -177,7 +177,8 @@ class WaveLinesNode(Node):
                               rho=float(ln.rho), theta=float(ln.theta), range=float(ln.range),
                               range_std=float(ln.range_std), bearing=float(ln.bearing),
                               range_source=int(ln.range_source), occlusion_area=float(ln.occlusion_area),
-                              size_class=int(ln.size_class), score=float(ln.score)) for ln in result.lines]
+                              size_class=int(ln.size_class), score=float(ln.score),
+                              crest_height=float(ln.crest_height)) for ln in result.lines]
         self.pub.publish(out)
 
 

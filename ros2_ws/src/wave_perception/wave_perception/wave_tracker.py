@@ -40,7 +40,13 @@ at least ``confirm_hits`` hits and its closing-speed std is below both ``confirm
 ``confirm_speed_rel`` x max(|closing speed|, ``confirm_speed_floor``): a time to impact must mean
 something (on simulated 3-30 s scenes, without the relative test the median TTI error at 2 s was
 0.30 s with a p90 of 1.0 s and 29 id switches; with it 0.21 s, 0.93 s and 10, for 20 % fewer
-samples).  A tentative track is deleted when L < ``delete_llr``.  Random lines rarely
+samples).  A track whose height (the median of the crest heights of its last ``height_history`` lines) is
+known and below ``min_height_m`` is not confirmed: a calm sea's ripples are real crests, tracked
+like any other, but no threat (calm 20 s scene, Hs 2 cm: 4 confirmed tracks without the test, 0
+with 0.03-0.06 m; fifteen 30 s scenes at Hs 0.3 m with 0.05 m: confirmed tracks 594 -> 513, id
+switches 108 -> 93, median TTI error at 2 s 0.31 -> 0.28 s, coverage at 2 s 0.33 -> 0.30; the
+wide rig's TTI at 5 s unchanged, 0.61 s).  A track whose lines never had a height (no disparity
+in front of them) is not held back.  A tentative track is deleted when L < ``delete_llr``.  Random lines rarely
 fall near the predicted range and bearing, so their score falls while a wave's rises.  A
 confirmed track is deleted after more than ``max_misses`` consecutive misses.
 Ids count up from 1 and are never reused.  A frame whose stamp is not newer than the last one is
@@ -68,6 +74,7 @@ from __future__ import annotations
 
 import math
 import random
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Iterable
 
@@ -123,17 +130,20 @@ class WaveMeasurement:
     bearing: float = 0.0  # rad, base_link
     size_class: int = SIZE_UNKNOWN
     occlusion_area: float = 0.0  # px^2
+    crest_height: float = float("nan")  # m, NaN = unknown
 
 
 def measurements_from_lines(lines: Iterable) -> list[WaveMeasurement]:
-    """WaveMeasurements from objects with range/range_std/bearing/size_class/occlusion_area
-    (wave_lines.DetectedLine or WaveLine messages); lines without a finite range are skipped."""
+    """WaveMeasurements from objects with range/range_std/bearing/size_class/occlusion_area and
+    optionally crest_height (wave_lines.DetectedLine or WaveLine messages); lines without a finite
+    range are skipped."""
     out = []
     for ln in lines:
         r = float(ln.range)
         if math.isfinite(r) and r > 0:
             out.append(WaveMeasurement(r, float(ln.range_std), float(ln.bearing),
-                                       int(ln.size_class), float(ln.occlusion_area)))
+                                       int(ln.size_class), float(ln.occlusion_area),
+                                       float(getattr(ln, "crest_height", math.nan))))
     return out
 
 
@@ -162,6 +172,8 @@ class TrackerParams:
     confirm_speed_rel: float = 0.25  # a track is confirmed only once its speed std is <= this x max(|speed|, floor)
     confirm_speed_floor: float = 4.0  # m/s, the floor of that relative test (0.25 x 4 = 1 m/s for slow crests)
     max_misses: int = 3  # confirmed track deleted after more consecutive misses than this
+    min_height_m: float = 0.05  # m, a track whose height is known and lower is not confirmed; 0 = off
+    height_history: int = 10  # the track's height is the median of its last this many line heights
     reference: str = "horizon"  # 'horizon' | 'imu' | 'none' (reported in the snapshot)
 
     def validate(self) -> None:
@@ -177,6 +189,9 @@ class TrackerParams:
             raise ValueError(f"tracker params: meas_noise must be 'line' or 'fraction', got {self.meas_noise!r}")
         if self.reference not in REFERENCES:
             raise ValueError(f"tracker params: reference must be one of {sorted(REFERENCES)}, got {self.reference!r}")
+        if not (self.min_height_m >= 0 and self.height_history >= 1):
+            raise ValueError(f"tracker params: need min_height_m >= 0 and height_history >= 1, got "
+                             f"{self.min_height_m}, {self.height_history}")
         if self.confirm_hits < 1 or self.max_misses < 0:
             raise ValueError("tracker params: confirm_hits must be >= 1 and max_misses >= 0")
         if not 0.0 < self.detection_prob < 1.0:
@@ -200,6 +215,7 @@ class TrackState:
     bearing: float  # rad
     size_class: int
     occlusion_area: float  # px^2
+    height: float  # m, median crest height of the last lines (NaN = unknown)
     first_seen: float  # s, capture time of the first line
     age: float  # s
     hits: int
@@ -223,7 +239,7 @@ class TrackSnapshot:
 
 class _Track:
     __slots__ = ("id", "kf", "hits", "misses", "score", "first_seen", "bearing",
-                 "size_class", "occlusion_area", "confirmed")
+                 "size_class", "occlusion_area", "confirmed", "heights")
 
     def __init__(self, tid: int, m: WaveMeasurement, r_var: float, stamp: float, p: TrackerParams):
         kf = KalmanFilter(dim_x=2, dim_z=1)
@@ -235,6 +251,17 @@ class _Track:
         self.hits, self.misses, self.score, self.first_seen = 1, 0, 0.0, stamp
         self.bearing, self.size_class, self.occlusion_area = m.bearing, m.size_class, m.occlusion_area
         self.confirmed = False
+        self.heights: deque[float] = deque(maxlen=p.height_history)
+        self.add_height(m.crest_height)
+
+    def add_height(self, h: float) -> None:
+        if math.isfinite(h):
+            self.heights.append(h)
+
+    @property
+    def height(self) -> float:
+        """m, median of the last line heights; NaN if none was known."""
+        return float(np.median(self.heights)) if self.heights else math.nan
 
 
 class WaveTracker:
@@ -281,7 +308,8 @@ class WaveTracker:
                 self.rejected_measurements += 1
                 continue
             if not isinstance(m, WaveMeasurement):
-                m = WaveMeasurement(r, float(m.range_std), b, int(m.size_class), float(m.occlusion_area))
+                m = WaveMeasurement(r, float(m.range_std), b, int(m.size_class), float(m.occlusion_area),
+                                    float(getattr(m, "crest_height", math.nan)))
             if m.range_std > p.max_range_rel_std * r:  # False for NaN (unknown std): kept
                 self.uncertain_measurements += 1
                 continue
@@ -325,10 +353,12 @@ class WaveTracker:
                     t.misses = 0
                     t.score += float(hit_llr[i, j])
                     t.bearing, t.size_class, t.occlusion_area = m.bearing, m.size_class, m.occlusion_area
+                    t.add_height(m.crest_height)
                     c_std2 = t.kf.P[1, 1]
                     if (not t.confirmed and t.score >= p.confirm_llr and t.hits >= p.confirm_hits
                             and c_std2 <= p.confirm_speed_std ** 2
-                            and c_std2 <= (p.confirm_speed_rel * max(abs(t.kf.x[1, 0]), p.confirm_speed_floor)) ** 2):
+                            and c_std2 <= (p.confirm_speed_rel * max(abs(t.kf.x[1, 0]), p.confirm_speed_floor)) ** 2
+                            and not t.height < p.min_height_m):  # unknown (NaN) height: not held back
                         t.confirmed = True
                     assigned_t.add(i)
                     assigned_m.add(j)
@@ -371,7 +401,7 @@ class WaveTracker:
                             closing_speed=c, closing_speed_std=float(math.sqrt(P[1, 1])),
                             time_to_impact=tti, time_to_impact_std=tti_std, bearing=float(t.bearing),
                             size_class=int(t.size_class), occlusion_area=float(t.occlusion_area),
-                            first_seen=t.first_seen, age=stamp_s - t.first_seen, hits=t.hits,
+                            height=t.height, first_seen=t.first_seen, age=stamp_s - t.first_seen, hits=t.hits,
                             misses=t.misses)
             snap.tracks.append(st)
             if t.confirmed and c > 0 and (best is None or tti < best.time_to_impact):

@@ -43,6 +43,7 @@ Definitions (images: rectified left image, px, u right, v down):
   |TTI_track - TTI_truth| is binned at TTI_truth = 1, 2, 3, 5, 10 s (+-0.25 s); median and 90th
   percentile per bin, null where the scene has no such samples.  TTI_truth is the simulator's
   arrival time minus now (the crest's real future, not range / speed now).
+* ``tti_abs_error_median_all_s``: the same error over every such sample, binned or not.
 * Interval (``tti_abs_error_median_ci95_s``): per TTI bin, a 95 % bootstrap interval of that
   median that resamples whole truth waves (a wave's samples in consecutive frames are not
   independent), 2000 resamples with a fixed seed; ``n_tti_waves`` counts the waves in the bin.  A
@@ -61,6 +62,10 @@ Definitions (images: rectified left image, px, u right, v down):
   its crest still matches another one there: where this control scores nearly as well as the
   lines themselves, the line scores do not show that the detector finds the crests.  (Both
   moved copies count: recall is their mean; a copy moved above the horizon is ignored, not false.)
+* Wave height: for associated pairs, the track's height (median crest height of its last lines)
+  against the truth wave's trough-to-crest height, relative error (median of |.| and signed).
+* Phantom tracks (``n_confirmed_tracks_never_associated``): confirmed tracks never associated
+  with any truth wave.
 * Id switches: per truth wave, the time-ordered ids of its associated confirmed tracks; every
   change of id counts one (a, a, b, b, a = 2).
 * By input: WaveLineDetector (parameters of the package's config/wave_lines.yaml) run here on
@@ -147,6 +152,7 @@ class Track:
     closing_speed: float  # m/s
     time_to_impact: float  # s
     time_to_impact_std: float = math.nan  # s, the tracker's own 1-sigma
+    height: float = math.nan  # m, the tracker's trough-to-crest estimate (NaN = unknown)
 
 
 @dataclass(frozen=True)
@@ -420,6 +426,8 @@ class TrackScores:
     cover_truth: list = field(default_factory=list)  # s, TTI of each arriving scored truth wave sample
     cover_hit: list = field(default_factory=list)  # 1 if a confirmed track was associated with it
     tti_wave: list = field(default_factory=list)  # (scene, truth wave id) of each tti_err sample
+    associated_ids: set = field(default_factory=set)  # (scene, track id) ever associated with a wave
+    height_pairs: list = field(default_factory=list)  # (track, truth) trough-to-crest heights, m
     scene: int = 0  # bump (next_scene) when pooling several bags: wave and track ids restart per bag
 
     def next_scene(self) -> None:
@@ -440,6 +448,9 @@ class TrackScores:
                 self.cover_hit.append(1.0 if id(w) in tracked else 0.0)
         for t, w in pairs:
             self.n_associated += 1
+            self.associated_ids.add((self.scene, t.id))
+            if math.isfinite(t.height) and math.isfinite(w.height) and w.height > 0:
+                self.height_pairs.append((t.height, w.height))
             self.sequences.setdefault((self.scene, w.id), []).append(t.id)
             self.speed_pairs.append((t.closing_speed, w.closing_speed))
             self.range_pairs.append((t.range * math.cos(t.bearing) if math.isfinite(t.bearing) else t.range,
@@ -473,6 +484,8 @@ class TrackScores:
         in_bin = {k: in_tti_bin(self.cover_truth, c, hw) for c, k in zip(TTI_CENTRES, TTI_KEYS)}
         sp = np.asarray(self.speed_pairs, float).reshape(-1, 2)
         rp = np.asarray(self.range_pairs, float).reshape(-1, 2)
+        hp = np.asarray(self.height_pairs, float).reshape(-1, 2)
+        h_rel = (hp[:, 0] - hp[:, 1]) / hp[:, 1]
         approaching = sp[:, 1] > 0 if sp.size else np.zeros(0, bool)
         ok_speed = np.isfinite(sp).all(axis=1) if sp.size else np.zeros(0, bool)
         return {
@@ -480,6 +493,10 @@ class TrackScores:
             "tti_abs_error_p90_s": {k: bins[k][1] for k in TTI_KEYS},
             "n_tti_samples": {k: bins[k][2] for k in TTI_KEYS},
             "tti_abs_error_median_ci95_s": {k: (list(ci[k]) if ci[k] is not None else None) for k in TTI_KEYS},
+            # every associated sample of an arriving wave, whatever its TTI (the bins miss most of a
+            # short bag's samples)
+            "tti_abs_error_median_all_s": float(np.median(errs)) if errs.size else None,
+            "n_tti_samples_all": int(errs.size),
             "n_tti_waves": n_waves,
             "tti_kinematic_abs_error_median_s": {k: kbins[k][0] for k in TTI_KEYS},
             "tti_kinematic_abs_error_p90_s": {k: kbins[k][1] for k in TTI_KEYS},
@@ -495,6 +512,12 @@ class TrackScores:
             "n_track_frames": self.n_frames,
             "n_confirmed_track_samples": self.n_confirmed,
             "n_confirmed_tracks": len(self.confirmed_ids),
+            # confirmed tracks never associated with a truth wave: on a calm sea (no truth wave),
+            # phantom waves reported to the autopilot; on a wavy one an upper bound of them
+            "n_confirmed_tracks_never_associated": len(self.confirmed_ids - self.associated_ids),
+            "track_height_rel_error_signed_median": float(np.median(h_rel)) if h_rel.size else None,
+            "track_height_rel_error_median": float(np.median(np.abs(h_rel))) if h_rel.size else None,
+            "n_track_height_samples": int(h_rel.size),
             "n_associated_samples": self.n_associated,
             "n_truth_waves_tracked": len(self.sequences),
             "closing_speed_positive_fraction": (float((sp[approaching & ok_speed, 0] > 0).mean())
@@ -720,7 +743,7 @@ def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None =
         if stamp not in truth:
             continue
         trk = [Track(int(t.id), bool(t.confirmed), float(t.range), float(t.bearing), float(t.closing_speed),
-                     float(t.time_to_impact), float(t.time_to_impact_std)) for t in msg.tracks]
+                     float(t.time_to_impact), float(t.time_to_impact_std), float(t.height)) for t in msg.tracks]
         wav = [Wave(int(w.id), float(w.range), float(w.closing_speed),
                     float(w.time_to_impact) if w.arrives else math.nan, float(w.height))
                for w in truth[stamp].waves]
@@ -864,8 +887,12 @@ def print_table(out: dict) -> None:
     if fl:
         print("  constant-velocity floor (truth range / truth speed now vs arrival), median s: "
               + ", ".join(f"{k} s {_fmt(fl[k]['median_s'], '.2f')} (n {fl[k]['n']})" for k in TTI_KEYS))
-    print(f"  confirmed tracks {tr['n_confirmed_tracks']}, associated samples {tr['n_associated_samples']}, "
+    print(f"  confirmed tracks {tr['n_confirmed_tracks']} ({tr['n_confirmed_tracks_never_associated']} never "
+          f"associated with a truth wave), associated samples {tr['n_associated_samples']}, "
           f"truth waves tracked {tr['n_truth_waves_tracked']}, id switches {out['id_switches']}")
+    print(f"  wave height (track vs truth trough-to-crest): relative error median "
+          f"{_fmt(tr['track_height_rel_error_median'], '.2f')}, signed {_fmt(tr['track_height_rel_error_signed_median'], '.2f')} "
+          f"(n {tr['n_track_height_samples']})")
     print(f"  closing speed > 0 for approaching waves: {_fmt(tr['closing_speed_positive_fraction'])}, "
           f"|speed error| median {_fmt(tr['closing_speed_abs_error_median'], '.2f')} m/s, "
           f"|range error| median {_fmt(tr['track_range_abs_error_median_m'], '.2f')} m")

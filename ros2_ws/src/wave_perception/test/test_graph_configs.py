@@ -57,3 +57,21 @@ def test_graph_nodes_exist_and_override_declared_parameters(path, declared):
             keys |= set((doc.get(spec.name) or {}).get('ros__parameters', {}))
         unknown = keys - declared[spec.executable]
         assert not unknown, f'{path.name}: {spec.name} does not declare {sorted(unknown)}'
+
+
+def test_wave_lines_takes_its_two_number_parameters_as_double_arrays():
+    # a graph YAML sets the disparity band as a list: the node hands the detector a tuple of floats
+    from rclpy.parameter import Parameter
+
+    from wave_perception.wave_lines_node import WaveLinesNode
+
+    rclpy.init()
+    try:
+        node = WaveLinesNode(parameter_overrides=[Parameter('disparity_band_px', value=[3.0, 9.0])])
+        assert node.params.disparity_band_px == (3.0, 9.0)
+        assert node.params.size_quantiles == pytest.approx((1 / 3, 2 / 3))
+        node.destroy_node()
+        with pytest.raises(ValueError, match='disparity_band_px must be two numbers'):
+            WaveLinesNode(parameter_overrides=[Parameter('disparity_band_px', value=[3.0, 9.0, 12.0])])
+    finally:
+        rclpy.try_shutdown()

@@ -243,8 +243,13 @@ def declare_parameters_from(node: Node, defaults: object, descriptions: dict[str
         default = getattr(defaults, f.name)
         param = node.declare_parameter(prefix + f.name, default,
                                        ParameterDescriptor(description=texts[f.name]))
-        values[f.name] = type(default)(param.value) if isinstance(default, (int, float)) and not isinstance(
-            default, bool) else param.value
+        if isinstance(default, tuple):  # a double array parameter
+            values[f.name] = tuple(type(x)(v) for x, v in zip(default, param.value)) if len(
+                param.value) == len(default) else tuple(param.value)
+        elif isinstance(default, (int, float)) and not isinstance(default, bool):
+            values[f.name] = type(default)(param.value)
+        else:
+            values[f.name] = param.value
     return values
 
 

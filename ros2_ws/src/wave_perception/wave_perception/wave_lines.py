@@ -350,11 +350,11 @@ class WaveLineParams:
     direction_reset_frames: int = 10  # frames with candidates but no accepted line -> re-acquire
     # --- size classes
     size_metric: str = "area"  # 'area' (seed) | 'area_range2' (area * (range/10 m)^2)
-    size_quantiles: tuple[float, float] = (1.0 / 3.0, 2.0 / 3.0)
+    size_quantiles: tuple[float, float] = (1.0 / 3.0, 2.0 / 3.0)  # hole-size quantiles between small / medium / large
     size_history: int = 60  # holes remembered for the quantiles
     size_min_history: int = 3  # fewer holes -> SIZE_UNKNOWN
     # --- ranging
-    disparity_band_px: tuple[float, float] = (2.0, 6.0)  # sampled this far below the line
+    disparity_band_px: tuple[float, float] = (2.0, 6.0)  # px, (nearest, farthest) rows below the line whose disparity ranges it
     disparity_min_samples: int = 5
     disparity_std_px: float = 0.3  # px, 1-sigma disparity noise
     line_std_px: float = 1.0  # px, 1-sigma crest position along v
@@ -379,6 +379,9 @@ class WaveLineParams:
             raise ValueError("params: votes, max_lines and size_history must be >= 1")
         if not 0.0 < self.direction_gain <= 1.0:
             raise ValueError(f"params: direction_gain must be in (0, 1], got {self.direction_gain}")
+        for name in ("size_quantiles", "disparity_band_px"):
+            if len(getattr(self, name)) != 2:
+                raise ValueError(f"params: {name} must be two numbers, got {getattr(self, name)}")
         q1, q2 = self.size_quantiles
         if not 0.0 < q1 < q2 < 1.0:
             raise ValueError(f"params: size_quantiles must satisfy 0 < q1 < q2 < 1, got {self.size_quantiles}")

@@ -33,8 +33,6 @@ from wave_perception.stamp_sync import StampSynchronizer
 from wave_perception.stereo import StereoGeometry
 from wave_perception.wave_lines import CameraModel, WaveLineDetector, WaveLineParams, warm_up
 
-#: WaveLineParams fields that are tuples (not ROS parameter types); their defaults stand
-_TUPLE_FIELDS = ('size_quantiles', 'disparity_band_px')
 PARAM_DESCRIPTIONS = {
     'canny_high': 'upper Canny hysteresis threshold on 8-bit images',
     'merge_theta_deg': 'deg, largest angle between collinear segments that are merged',
@@ -56,7 +54,7 @@ class WaveLinesNode(Node):
 
     def __init__(self, **node_kwargs) -> None:
         super().__init__('wave_lines', **node_kwargs)
-        values = declare_parameters_from(self, WaveLineParams(), PARAM_DESCRIPTIONS, exclude=_TUPLE_FIELDS)
+        values = declare_parameters_from(self, WaveLineParams(), PARAM_DESCRIPTIONS)
         self.params = WaveLineParams(**values)
         self.params.validate()
 

@@ -608,17 +608,17 @@ def crest_height(dmap, p0u, p0v, p1u, p1v, rot, fx, fy, cx, cy, fb, cam_h, line_
     """Trough-to-crest height (m) of the crest on the line p0-p1, from the disparity in front of
     (below) it.
 
-    Along 32 points of the line, every valid pixel of the n_rows rows from the first one below the
+    Along 24 points of the line, every valid pixel of the n_rows rows from the first one below the
     line down is triangulated (Z = fb / d, optical ray ((u - cx)/fx, (v - cy)/fy, 1) rotated by
     rot, optical -> levelled FLU) to its elevation cam_h + z (m, above the plane cam_h below the
     camera) and horizontal range.  Row by row (k rows below the line) the medians over the points
     form a profile across the crest; it needs a third of the points valid.  Height = the highest
-    of its first top_rows rows (the crest top) minus its lowest row whose range is at least
+    of its first top_rows rows (the crest top) minus its lowest row whose mean range is at least
     line_range - window_m (the trough in front).  The medians along the line keep the matcher's
     noise from deepening the trough.  (ok, height m); not ok without a crest row and a trough row.
     """
     h, w = dmap.shape
-    n_along = 32
+    n_along = 24
     elev = np.empty((n_rows, n_along))
     rng = np.empty((n_rows, n_along))
     cnt = np.zeros(n_rows, np.int64)
@@ -648,7 +648,7 @@ def crest_height(dmap, p0u, p0v, p1u, p1v, rot, fx, fy, cx, cy, fb, cam_h, line_
         e = _median(elev[k, :cnt[k]])
         if k < top_rows and e > crest:
             crest = e
-        if e < trough and _median(rng[k, :cnt[k]]) >= line_range - window_m:
+        if e < trough and rng[k, :cnt[k]].mean() >= line_range - window_m:  # (only picks the rows)
             trough = e
     if not (np.isfinite(crest) and np.isfinite(trough)):
         return False, 0.0

@@ -239,7 +239,7 @@ class TrackSnapshot:
 
 class _Track:
     __slots__ = ("id", "kf", "hits", "misses", "score", "first_seen", "bearing",
-                 "size_class", "occlusion_area", "confirmed", "heights")
+                 "size_class", "occlusion_area", "confirmed", "heights", "height")
 
     def __init__(self, tid: int, m: WaveMeasurement, r_var: float, stamp: float, p: TrackerParams):
         kf = KalmanFilter(dim_x=2, dim_z=1)
@@ -252,16 +252,15 @@ class _Track:
         self.bearing, self.size_class, self.occlusion_area = m.bearing, m.size_class, m.occlusion_area
         self.confirmed = False
         self.heights: deque[float] = deque(maxlen=p.height_history)
+        self.height = math.nan  # m, median of the last line heights; NaN while none was known
         self.add_height(m.crest_height)
 
     def add_height(self, h: float) -> None:
         if math.isfinite(h):
             self.heights.append(h)
-
-    @property
-    def height(self) -> float:
-        """m, median of the last line heights; NaN if none was known."""
-        return float(np.median(self.heights)) if self.heights else math.nan
+            s = sorted(self.heights)  # a few values: cheaper than np.median
+            n = len(s)
+            self.height = 0.5 * (s[(n - 1) // 2] + s[n // 2])
 
 
 class WaveTracker:

@@ -23,10 +23,10 @@ def _header(frame: str) -> Header:
 def sample_messages() -> dict:
     line = WaveLine(u1=10.5, v1=200.25, u2=600.0, v2=190.0, rho=180.5, theta=1.55, range=12.5,
                     range_std=0.75, bearing=-0.125, range_source=WaveLine.RANGE_FROM_HORIZON,
-                    occlusion_area=345.0, size_class=WaveLine.SIZE_LARGE, score=0.875)
+                    occlusion_area=345.0, size_class=WaveLine.SIZE_LARGE, score=0.875, crest_height=0.1875)
     track = TrackedWave(id=42, confirmed=True, range=8.25, range_std=0.5, closing_speed=1.5,
                         closing_speed_std=0.125, time_to_impact=5.5, time_to_impact_std=0.625,
-                        bearing=0.0625, size_class=WaveLine.SIZE_MEDIUM, occlusion_area=120.0,
+                        bearing=0.0625, size_class=WaveLine.SIZE_MEDIUM, occlusion_area=120.0, height=0.25,
                         first_seen=Time(sec=1_700_000_100, nanosec=5), age=23.5, hits=70, misses=1)
     marker = MarkerObservation(name='M5', status=MarkerObservation.STATUS_INTERPOLATED, u_left=960.25,
                                v_left=540.5, u_right=900.75, v_right=540.5, radius_px=6.5,

@@ -21,9 +21,9 @@ and the first edge from the top is then a cloud or a wave.  The default ``method
    the rows above it, (b) has rougher texture (mean |d/du|) below than above -- sea below, sky
    above; rejects haze layers, cloud bands and all-sea frames -- and (c) is confirmed by the
    refinement is the horizon.  With ``polarity="auto"`` both signs are searched; of two lines
-   more than 3 ``background_sigma_px`` + ``refine_radius_px`` apart the topmost wins, of two
-   closer ones the one on the stronger raw step (the other is that step's ringing in the
-   background-removed gradient).  Refinement: in every strip the strongest sub-pixel gradient peak
+   the topmost wins, unless the two are within 3 ``background_sigma_px`` + ``refine_radius_px``
+   and the upper one's raw step is smaller than its background-removed one: that is the ringing of
+   the lower one's step in the background-removed gradient.  Refinement: in every strip the strongest sub-pixel gradient peak
    within ``refine_radius_px`` of the line, then an iteratively trimmed least-squares fit (the
    seed's line-consistency filter), at least ``min_support_frac`` of the strips must agree.
    While tracking, only lines near the previous one are searched (ROI); when nothing is found
@@ -394,28 +394,32 @@ class HorizonDetector:
         for sgn in signs:
             res = self._search(sgn * P, lo, cand_lo, tex, sgn * g, uc, u_mid, h)
             if res is not None:
-                found.append((res, self._step_strength(sgn * g, uc, res[0], res[1])))
+                found.append((res, self._step_strength(sgn * g, uc, res[0], res[1]),
+                              self._step_strength(sgn * ghp, uc, res[0], res[1])))
         if not found:
             return None
         found.sort(key=lambda f: f[0][0] * u_mid + f[0][1])
         best = found[0]
         if len(found) == 2:
-            # auto mode, both polarities gave a line.  Far apart, the topmost one is the horizon
-            # (the other is a wave or the shore).  Close together, the weaker one is the ringing
-            # of the other's step in the background-removed gradient: a bright sky that brightens
-            # towards a darker sea leaves a false dark-sky line ~1.5 background sigmas above the
-            # true one (simulated sea, 0.5 m: 6 px).  The raw step decides.
-            (r0, s0), (r1, s1) = found
+            # auto mode, both polarities gave a line: the topmost one is the horizon (the other is
+            # a wave or the shore), unless it is the ringing of the lower one's step in the
+            # background-removed gradient.  A bright sky that brightens towards a darker sea leaves
+            # such a false dark-sky line ~1.5 background sigmas above the true one (simulated sea,
+            # 0.5 m: 6 px).  Ringing has a raw step smaller than its background-removed one (the
+            # background made it: 0.3-0.6 times on rendered skies), a real edge a larger one (the
+            # high-pass takes part of the step away: 1.7-3 times, the faint horizon above a
+            # brighter wave band included).
+            (r0, raw0, hp0), (r1, _, _) = found
             gap = abs((r1[0] - r0[0]) * u_mid + r1[1] - r0[1])
-            if gap <= 3.0 * p.background_sigma_px + p.refine_radius_px and s1 > s0:
+            if gap <= 3.0 * p.background_sigma_px + p.refine_radius_px and raw0 < hp0:
                 best = found[1]
         slope, intercept, n_in, conf = best[0]
         return slope, intercept + p.edge_offset_px, n_in, conf
 
     @staticmethod
     def _step_strength(g: np.ndarray, uc: np.ndarray, m: float, q: float) -> float:
-        """Median over the strips of the (signed, smoothed) gradient on the line v = m u + q,
-        grey levels per px."""
+        """Median over the strips of a (signed) gradient on the line v = m u + q, grey levels
+        per px."""
         rows = np.clip(np.rint(m * uc + q).astype(int), 0, g.shape[0] - 1)
         return float(np.median(g[rows, np.arange(g.shape[1])]))
 

@@ -141,6 +141,18 @@ def test_stronger_wave_edge_below_is_not_taken():
     assert line_error_px(res, slope, intercept) <= 1.0
 
 
+@pytest.mark.parametrize("offset", [8.0, 10.0])
+def test_stronger_wave_edge_close_below_is_not_taken(offset):
+    # the band's lower edge (the opposite polarity) lies within the ringing distance of the
+    # horizon and has the larger raw step: the faint horizon above must still win
+    slope, intercept = 0.02, 150.0
+    for seed in range(5):
+        img = render(slope, intercept, contrast=8.0, wave_offset=offset, wave_gain=40.0, seed=seed)
+        res = HorizonDetector().detect(img, None)
+        assert res.valid
+        assert line_error_px(res, slope, intercept) <= 1.0, seed
+
+
 def test_bright_cloud_edge_above_is_not_taken():
     slope, intercept = 0.01, 170.2
     img = render(slope, intercept, contrast=8.0, cloud=True, seed=4)
@@ -167,9 +179,9 @@ def test_bright_sky_brightening_towards_the_horizon_is_found_on_its_step(sea):
     # the simulator's sky (and a hazy daylight one) brightens downwards to the horizon, then the
     # darker sea: in auto mode the ringing of that step in the background-removed gradient looks
     # like a dark-sky edge a few px higher, and the topmost line used to win (9 px off here on
-    # 2 of 5 frames; on the simulated sea 6 px on most frames)
+    # 2 of 10 frames; on the simulated sea 6 px on most frames)
     slope, intercept = 0.02, 150.0
-    for seed in range(5):
+    for seed in range(10):
         img = render(slope, intercept, sky=(150.0, 250.0), sea=sea, seed=seed)
         res = HorizonDetector(HorizonParams()).detect(img, None)
         assert res.valid

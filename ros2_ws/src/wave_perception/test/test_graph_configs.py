@@ -71,6 +71,10 @@ def test_wave_lines_takes_its_two_number_parameters_as_double_arrays():
         assert node.params.disparity_band_px == (3.0, 9.0)
         assert node.params.size_quantiles == pytest.approx((1 / 3, 2 / 3))
         node.destroy_node()
+        # YAML's [3, 9] is an integer array
+        node = WaveLinesNode(parameter_overrides=[Parameter('disparity_band_px', value=[3, 9])])
+        assert node.params.disparity_band_px == (3.0, 9.0)
+        node.destroy_node()
         with pytest.raises(ValueError, match='disparity_band_px must be two numbers'):
             WaveLinesNode(parameter_overrides=[Parameter('disparity_band_px', value=[3.0, 9.0, 12.0])])
     finally:

@@ -320,7 +320,8 @@ def test_lines_carry_their_crest_height_and_low_crests_can_be_dropped():
     for ln in near:
         assert 0.2 <= ln.crest_height <= 0.32, (ln.range, ln.crest_height)
     # beyond, the trough in front is hidden or too few rows away: unknown, not zero
-    assert any(not math.isfinite(ln.crest_height) for ln in res.lines if ln.range > 40.0)
+    far = [ln.crest_height for ln in res.lines if ln.range > 40.0]
+    assert far and not any(math.isfinite(h) for h in far), far
     kept = WaveLineDetector(WaveLineParams(min_crest_height_m=0.15)).detect(d, camera=CAM, horizon=HORIZON)
     assert len([ln for ln in kept.lines if ln.range < 35.0]) == 2
     cut = WaveLineDetector(WaveLineParams(min_crest_height_m=0.35)).detect(d, camera=CAM, horizon=HORIZON)

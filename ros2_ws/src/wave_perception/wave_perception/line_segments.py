@@ -613,9 +613,11 @@ def crest_height(dmap, p0u, p0v, p1u, p1v, rot, fx, fy, cx, cy, fb, cam_h, line_
     rot, optical -> levelled FLU) to its elevation cam_h + z (m, above the plane cam_h below the
     camera) and horizontal range.  Row by row (k rows below the line) the medians over the points
     form a profile across the crest; it needs a third of the points valid.  Height = the highest
-    of its first top_rows rows (the crest top) minus its lowest row whose mean range is at least
-    line_range - window_m (the trough in front).  The medians along the line keep the matcher's
-    noise from deepening the trough.  (ok, height m); not ok without a crest row and a trough row.
+    of its first top_rows rows (the crest top) minus its lowest later row whose mean range is at
+    least line_range - window_m (the trough in front).  The medians along the line keep the
+    matcher's noise from deepening the trough.  A trough beyond the view or hidden leaves the part
+    of the face in view: a lower bound.  (ok, height m); not ok without a crest row and two rows in
+    front of it (far away the window spans a few rows only).
     """
     h, w = dmap.shape
     n_along = 24
@@ -627,7 +629,9 @@ def crest_height(dmap, p0u, p0v, p1u, p1v, rot, fx, fy, cx, cy, fb, cam_h, line_
         for k in range(n_rows):
             if p0v + t * (p1v - p0v) + 0.5 + k > h - 0.5:
                 break  # below the image
-            ui, vi = _pixel_on_line(p0u, p0v, p1u, p1v, t, 0.5 + k, w, h)
+            # the first row strictly below the line (1e-6: rint rounds half to even, so a line on a
+            # pixel row would start on it or the next one by parity)
+            ui, vi = _pixel_on_line(p0u, p0v, p1u, p1v, t, 0.5 + 1e-6 + k, w, h)
             dv = dmap[vi, ui]
             if not (np.isfinite(dv) and dv > 0):
                 continue
@@ -642,14 +646,16 @@ def crest_height(dmap, p0u, p0v, p1u, p1v, rot, fx, fy, cx, cy, fb, cam_h, line_
     need = max(3, n_along // 3)
     crest = -np.inf
     trough = np.inf
+    n_front = 0
     for k in range(n_rows):
         if cnt[k] < need:
             continue
         e = _median(elev[k, :cnt[k]])
-        if k < top_rows and e > crest:
-            crest = e
-        if e < trough and rng[k, :cnt[k]].mean() >= line_range - window_m:  # (only picks the rows)
-            trough = e
-    if not (np.isfinite(crest) and np.isfinite(trough)):
+        if k < top_rows:
+            crest = max(crest, e)
+        elif rng[k, :cnt[k]].mean() >= line_range - window_m:  # (the mean only picks the rows)
+            trough = min(trough, e)
+            n_front += 1
+    if not (np.isfinite(crest) and n_front >= 2):
         return False, 0.0
     return True, max(crest - trough, 0.0)

@@ -241,11 +241,15 @@ def declare_parameters_from(node: Node, defaults: object, descriptions: dict[str
         if f.name not in texts:
             raise ValueError(f'parameter {prefix}{f.name} has no description')
         default = getattr(defaults, f.name)
+        # a tuple is a number array: dynamic typing lets YAML write [3, 9] as well as [3.0, 9.0]
         param = node.declare_parameter(prefix + f.name, default,
-                                       ParameterDescriptor(description=texts[f.name]))
-        if isinstance(default, tuple):  # a double array parameter
-            values[f.name] = tuple(type(x)(v) for x, v in zip(default, param.value)) if len(
-                param.value) == len(default) else tuple(param.value)
+                                       ParameterDescriptor(description=texts[f.name],
+                                                           dynamic_typing=isinstance(default, tuple)))
+        if isinstance(default, tuple):
+            try:
+                values[f.name] = tuple(float(v) for v in param.value)
+            except (TypeError, ValueError):
+                raise ValueError(f'parameter {prefix}{f.name}: expected numbers, got {param.value!r}') from None
         elif isinstance(default, (int, float)) and not isinstance(default, bool):
             values[f.name] = type(default)(param.value)
         else:

@@ -66,8 +66,8 @@ Pipeline of :meth:`WaveLineDetector.detect`:
    Crest height (with a disparity map): the pixels of up to ``crest_height_rows`` rows below the
    line are triangulated to their elevation; row by row, the median along the line gives a profile
    across the crest, and the height is its top minus its lowest row within
-   ``crest_height_window_m`` in front (:func:`line_segments.crest_height`; NaN if either is not
-   in view).  A ray-marched 20 cm swell read at 18 m gives 0.199 m.  On simulated seas (0.5 m,
+   ``crest_height_window_m`` in front (:func:`line_segments.crest_height`; NaN without the crest's
+   rows or two rows in front of them; a trough out of view leaves a lower bound).  A ray-marched 20 cm swell read at 18 m gives 0.199 m.  On simulated seas (0.5 m,
    Hs 0.3 m) the lines matched to truth crests read a median 0.09-0.14 m against the truth's
    0.2 m (the trough in front is partly hidden, the crest's top along the line is not straight),
    a calm sea (Hs 2 cm) 0.015-0.02 m (p90 0.037 m).  ``min_crest_height_m`` drops lines known
@@ -356,11 +356,11 @@ class WaveLineParams:
     direction_reset_frames: int = 10  # frames with candidates but no accepted line -> re-acquire
     # --- size classes
     size_metric: str = "area"  # 'area' (seed) | 'area_range2' (area * (range/10 m)^2)
-    size_quantiles: tuple[float, float] = (1.0 / 3.0, 2.0 / 3.0)  # hole-size quantiles between small / medium / large
+    size_quantiles: tuple[float, float] = (1.0 / 3.0, 2.0 / 3.0)  # two floats: hole-size quantiles between small / medium / large
     size_history: int = 60  # holes remembered for the quantiles
     size_min_history: int = 3  # fewer holes -> SIZE_UNKNOWN
     # --- ranging
-    disparity_band_px: tuple[float, float] = (2.0, 6.0)  # px, (nearest, farthest) rows below the line whose disparity ranges it
+    disparity_band_px: tuple[float, float] = (2.0, 6.0)  # px, two floats: the band of rows below the line whose disparity ranges it
     disparity_min_samples: int = 5
     disparity_std_px: float = 0.3  # px, 1-sigma disparity noise
     line_std_px: float = 1.0  # px, 1-sigma crest position along v

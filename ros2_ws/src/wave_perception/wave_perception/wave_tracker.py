@@ -40,7 +40,7 @@ at least ``confirm_hits`` hits and its closing-speed std is below both ``confirm
 ``confirm_speed_rel`` x max(|closing speed|, ``confirm_speed_floor``): a time to impact must mean
 something (on simulated 3-30 s scenes, without the relative test the median TTI error at 2 s was
 0.30 s with a p90 of 1.0 s and 29 id switches; with it 0.21 s, 0.93 s and 10, for 20 % fewer
-samples).  A track whose height (the median of the crest heights of its last ``height_history`` lines) is
+samples).  A track whose height (the median of its last ``height_history`` known line heights) is
 known and below ``min_height_m`` is not confirmed: a calm sea's ripples are real crests, tracked
 like any other, but no threat (calm 20 s scene, Hs 2 cm: 4 confirmed tracks without the test, 0
 with 0.03-0.06 m; fifteen 30 s scenes at Hs 0.3 m with 0.05 m: confirmed tracks 594 -> 513, id
@@ -173,7 +173,7 @@ class TrackerParams:
     confirm_speed_floor: float = 4.0  # m/s, the floor of that relative test (0.25 x 4 = 1 m/s for slow crests)
     max_misses: int = 3  # confirmed track deleted after more consecutive misses than this
     min_height_m: float = 0.05  # m, a track whose height is known and lower is not confirmed; 0 = off
-    height_history: int = 10  # the track's height is the median of its last this many line heights
+    height_history: int = 10  # the track's height is the median of its last this many known line heights
     reference: str = "horizon"  # 'horizon' | 'imu' | 'none' (reported in the snapshot)
 
     def validate(self) -> None:

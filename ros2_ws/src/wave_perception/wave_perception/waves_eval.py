@@ -883,6 +883,8 @@ def print_table(out: dict) -> None:
               f"{'':>35}{tr['n_tti_kinematic_samples'][k]:>6}"
               f"{_fmt(tr['tti_kinematic_abs_error_median_s'][k], '.2f'):>9}"
               f"{_fmt(tr['tti_kinematic_abs_error_p90_s'][k], '.2f'):>9}")
+    print(f"  every associated sample of an arriving wave: n {tr['n_tti_samples_all']}, "
+          f"median {_fmt(tr['tti_abs_error_median_all_s'], '.2f')}")
     fl = tr.get("tti_cv_floor")
     if fl:
         print("  constant-velocity floor (truth range / truth speed now vs arrival), median s: "

@@ -30,5 +30,6 @@ uint8 range_source         # one of RANGE_*
 float32 occlusion_area     # px^2, area of the occlusion hole (invalid disparity) right behind the crest
 uint8 size_class           # one of SIZE_*
 float32 score              # dimensionless in [0, 1], detector confidence that this is a wave crest
-float32 crest_height       # m, the crest above the lowest water in front of it (within about half a
-                           #   wavelength, from the disparity); NaN if unknown. Waves a few cm high are no threat
+float32 crest_height       # m, the crest above the lowest water in front of it (within the detector's
+                           #   crest_height_window_m, 7 m by default, from the disparity); NaN if unknown.
+                           #   A producer that does not estimate it must set NaN: 0 is a known flat crest.

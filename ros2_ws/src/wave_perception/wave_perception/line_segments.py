@@ -622,7 +622,7 @@ def crest_height(dmap, p0u, p0v, p1u, p1v, rot, fx, fy, cx, cy, fb, cam_h, line_
     h, w = dmap.shape
     n_along = 24
     elev = np.empty((n_rows, n_along))
-    rng = np.empty((n_rows, n_along))
+    rng_sum = np.zeros(n_rows)  # m, the rows' summed horizontal ranges (their mean picks the rows)
     cnt = np.zeros(n_rows, np.int64)
     for j in range(n_along):
         t = j / (n_along - 1)
@@ -641,7 +641,7 @@ def crest_height(dmap, p0u, p0v, p1u, p1v, rot, fx, fy, cx, cy, fb, cam_h, line_
             py = z * (rot[1, 0] * rx + rot[1, 1] * ry + rot[1, 2])
             pz = z * (rot[2, 0] * rx + rot[2, 1] * ry + rot[2, 2])
             elev[k, cnt[k]] = cam_h + pz
-            rng[k, cnt[k]] = math.hypot(px, py)
+            rng_sum[k] += math.hypot(px, py)
             cnt[k] += 1
     need = max(3, n_along // 3)
     crest = -np.inf
@@ -653,7 +653,7 @@ def crest_height(dmap, p0u, p0v, p1u, p1v, rot, fx, fy, cx, cy, fb, cam_h, line_
         e = _median(elev[k, :cnt[k]])
         if k < top_rows:
             crest = max(crest, e)
-        elif rng[k, :cnt[k]].mean() >= line_range - window_m:  # (the mean only picks the rows)
+        elif rng_sum[k] / cnt[k] >= line_range - window_m:
             trough = min(trough, e)
             n_front += 1
     if not (np.isfinite(crest) and n_front >= 2):

@@ -67,12 +67,14 @@ Pipeline of :meth:`WaveLineDetector.detect`:
    line are triangulated to their elevation; row by row, the median along the line gives a profile
    across the crest, and the height is its top minus its lowest row within
    ``crest_height_window_m`` in front (:func:`line_segments.crest_height`; NaN without the crest's
-   rows or two rows in front of them; a trough out of view leaves a lower bound).  A ray-marched 20 cm swell read at 18 m gives 0.199 m.  On simulated seas (0.5 m,
-   Hs 0.3 m) the lines matched to truth crests read a median 0.09-0.14 m against the truth's
-   0.2 m (the trough in front is partly hidden, the crest's top along the line is not straight),
-   a calm sea (Hs 2 cm) 0.015-0.02 m (p90 0.037 m).  ``min_crest_height_m`` drops lines known
-   lower; off by default: per line the two overlap (15 scenes: 0.03 m gave precision 0.948 against
-   0.924, recall 0.754 against 0.783); the tracker gates on the median of many (see wave_tracker).
+   rows or two rows in front of them; a trough out of view leaves a lower bound).  A ray-marched
+   20 cm swell read at 18 m gives 0.199 m.  On simulated seas (0.5 m, Hs 0.3 m; 3 scenes) the
+   lines matched to truth crests read a median 0.09-0.15 m (0-20 m) against those crests'
+   0.21-0.28 m (the trough in front is partly hidden, the crest's top along the line is not
+   straight), a calm sea (Hs 2 cm) 0.016-0.019 m (p90 0.025-0.036 m).  ``min_crest_height_m``
+   drops lines known lower; off by default: per line the two overlap (15 scenes, the kernel's
+   first version: 0.03 m gave precision 0.948 against 0.924, recall 0.754 against 0.783); the
+   tracker gates on the median of many (see wave_tracker).
    Score = (fraction of the segment covered by edge pixels) x min(1, length /
    score_full_length_px) x (1 - 0.5 deviation / direction_tol).
    A line shorter than ``min_crest_length_m`` on the sea plane (px length x range / fx) is

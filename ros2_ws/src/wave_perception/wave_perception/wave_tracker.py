@@ -43,7 +43,7 @@ something (on simulated 3-30 s scenes, without the relative test the median TTI 
 samples).  A track whose height (the median of its last ``height_history`` known line heights) is
 known and below ``min_height_m`` is not confirmed: a calm sea's ripples are real crests, tracked
 like any other, but no threat (calm 20 s scene, Hs 2 cm: 4 confirmed tracks without the test, 0
-with 0.03-0.06 m; fifteen 30 s scenes at Hs 0.3 m with 0.05 m: confirmed tracks 597 -> 507, id
+with 0.05 m, and with 0.03-0.06 m in a first version of the height kernel; fifteen 30 s scenes at Hs 0.3 m with 0.05 m: confirmed tracks 597 -> 507, id
 switches 103 -> 94, median TTI error at 2 s 0.28 s either way, coverage at 2 s 0.33 -> 0.30; the
 wide rig's TTI at 5 s unchanged, 0.61 s).  A track whose lines never had a height (no disparity
 in front of them) is not held back.  A tentative track is deleted when L < ``delete_llr``.  Random lines rarely
@@ -133,18 +133,17 @@ class WaveMeasurement:
     crest_height: float = float("nan")  # m, NaN = unknown
 
 
+def _as_measurement(ln) -> WaveMeasurement:
+    """A WaveMeasurement from an object with range/range_std/bearing/size_class/occlusion_area and
+    optionally crest_height (wave_lines.DetectedLine or a WaveLine message)."""
+    return WaveMeasurement(float(ln.range), float(ln.range_std), float(ln.bearing), int(ln.size_class),
+                           float(ln.occlusion_area), float(getattr(ln, "crest_height", math.nan)))
+
+
 def measurements_from_lines(lines: Iterable) -> list[WaveMeasurement]:
-    """WaveMeasurements from objects with range/range_std/bearing/size_class/occlusion_area and
-    optionally crest_height (wave_lines.DetectedLine or WaveLine messages); lines without a finite
+    """WaveMeasurements from wave_lines.DetectedLine or WaveLine messages; lines without a finite
     range are skipped."""
-    out = []
-    for ln in lines:
-        r = float(ln.range)
-        if math.isfinite(r) and r > 0:
-            out.append(WaveMeasurement(r, float(ln.range_std), float(ln.bearing),
-                                       int(ln.size_class), float(ln.occlusion_area),
-                                       float(getattr(ln, "crest_height", math.nan))))
-    return out
+    return [_as_measurement(ln) for ln in lines if math.isfinite(float(ln.range)) and float(ln.range) > 0]
 
 
 @dataclass
@@ -215,7 +214,7 @@ class TrackState:
     bearing: float  # rad
     size_class: int
     occlusion_area: float  # px^2
-    height: float  # m, median crest height of the last lines (NaN = unknown)
+    height: float  # m, median of the last known line crest heights (NaN = unknown)
     first_seen: float  # s, capture time of the first line
     age: float  # s
     hits: int
@@ -252,7 +251,7 @@ class _Track:
         self.bearing, self.size_class, self.occlusion_area = m.bearing, m.size_class, m.occlusion_area
         self.confirmed = False
         self.heights: deque[float] = deque(maxlen=p.height_history)
-        self.height = math.nan  # m, median of the last line heights; NaN while none was known
+        self.height = math.nan  # m, median of self.heights; NaN while none was known
         self.add_height(m.crest_height)
 
     def add_height(self, h: float) -> None:
@@ -307,8 +306,7 @@ class WaveTracker:
                 self.rejected_measurements += 1
                 continue
             if not isinstance(m, WaveMeasurement):
-                m = WaveMeasurement(r, float(m.range_std), b, int(m.size_class), float(m.occlusion_area),
-                                    float(getattr(m, "crest_height", math.nan)))
+                m = _as_measurement(m)
             if m.range_std > p.max_range_rel_std * r:  # False for NaN (unknown std): kept
                 self.uncertain_measurements += 1
                 continue

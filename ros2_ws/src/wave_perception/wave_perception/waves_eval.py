@@ -62,7 +62,7 @@ Definitions (images: rectified left image, px, u right, v down):
   its crest still matches another one there: where this control scores nearly as well as the
   lines themselves, the line scores do not show that the detector finds the crests.  (Both
   moved copies count: recall is their mean; a copy moved above the horizon is ignored, not false.)
-* Wave height: for associated pairs, the track's height (median crest height of its last lines)
+* Wave height: for associated pairs, the track's height (median of its last known line crest heights)
   against the truth wave's trough-to-crest height, relative error (median of |.| and signed).
 * Phantom tracks (``n_confirmed_tracks_never_associated``): confirmed tracks never associated
   with any truth wave.

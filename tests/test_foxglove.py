@@ -42,10 +42,26 @@ def test_foxglove_channels_advertised_and_messages_arrive(tmp_path):
     channels: dict[int, dict] = {}
     received: dict[str, int] = {}
     server_info = None
+    subscriptions: dict[int, int] = {}   # subscription id -> channel id
+    subscribed_at: dict[int, float] = {}   # channel id -> when last subscribed
+
+    def subscribe(ws, channel_ids) -> None:
+        subs = {len(subscriptions) + k: cid for k, cid in enumerate(channel_ids)}
+        subscriptions.update(subs)
+        subscribed_at.update({cid: time.monotonic() for cid in channel_ids})
+        ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [{'id': sid, 'channelId': cid}
+                                                                  for sid, cid in subs.items()]}))
+
     try:
         ws = _connect(port, time.monotonic() + 45)
         end = time.monotonic() + 45
         while time.monotonic() < end and not all(received.get(t) for t in WANTED):
+            # the SDK (0.30) refuses, now and then, a subscription sent the moment its channel is
+            # advertised ("unknown channel"); a client that hears nothing on a channel asks again
+            silent = [cid for cid, c in channels.items() if c['topic'] in WANTED and not received.get(c['topic'])
+                      and time.monotonic() - subscribed_at[cid] > 2.0]
+            if silent:
+                subscribe(ws, silent)
             try:
                 opcode, data = ws.recv_data()
             except websocket.WebSocketTimeoutException:
@@ -59,11 +75,10 @@ def test_foxglove_channels_advertised_and_messages_arrive(tmp_path):
                 elif msg['op'] == 'advertise':
                     fresh = [c for c in msg['channels'] if c['id'] not in channels]
                     channels.update({c['id']: c for c in fresh})
-                    ws.send(json.dumps({'op': 'subscribe',
-                                        'subscriptions': [{'id': c['id'], 'channelId': c['id']} for c in fresh]}))
+                    subscribe(ws, [c['id'] for c in fresh])
             elif opcode == websocket.ABNF.OPCODE_BINARY and data[0] == 1:   # message data
                 sub = int.from_bytes(data[1:5], 'little')
-                topic = channels[sub]['topic']
+                topic = channels[subscriptions[sub]]['topic']
                 received[topic] = received.get(topic, 0) + 1
         ws.close()
     finally:

@@ -16,7 +16,7 @@ KEYS = ('n_waves', 'hmax', 'hmean', 'hrms', 'h1_10', 't1_10', 'h1_3', 't1_3', 't
 
 def test_tank_run_gauges_every_marker_against_truth(tmp_path):
     out = tmp_path / 'run'
-    result = wave('run', '--bag', str(ROOT / 'bags' / 'tank'), '--out', str(out), '--rate', '0.5', timeout=180)
+    result = wave('run', '--bag', str(ROOT / 'bags' / 'tank'), '--out', str(out), timeout=180)
     assert result.returncode == 0, result.stderr
     measured: dict[int, MarkerArray] = {}
     truth: dict[int, MarkerArray] = {}

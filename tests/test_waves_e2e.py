@@ -1,10 +1,11 @@
 """End to end: the committed sea bag through the graph (disparity -> horizon -> wave_lines ->
 wave_tracker), then the wave evaluation against the simulator truth it recorded.
 
-bags/sea: 3 s, horizontal 12 cm rig at 0.5 m, Hs 0.3 m, Tp 3 s, boat at 1 m/s. The bounds are
-what the system achieves on this bag (measured in 2 runs on the shared 2-core machine, see the
-comments), with a margin. The bag is replayed at half speed with a 5 s drain so that a loaded
-machine drops fewer frames (at full speed and load 8-13 the disparity node kept about half to all of the frames).
+bags/sea: 3 s, horizontal 12 cm rig at 0.5 m, Hs 0.3 m, Tp 3 s, boat at 1 m/s. The replay is
+lossless (reliable inputs with deep queues, frames wait for their camera_info and their horizon),
+so the graph's outputs are the same on a loaded machine as on a quiet one: measured identical at
+rate 0.5 on a quiet machine and at rate 2 with both cores loaded. The bounds are what the system
+achieves on this bag (see the comments), with a margin for another machine's floating point.
 """
 from __future__ import annotations
 
@@ -18,8 +19,7 @@ from wavetest import ROOT, wave
 def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     out = tmp_path / 'run'
     # the test session's own ROS domain (conftest): no other graph leaks into the recording
-    result = wave('run', '--bag', str(ROOT / 'bags' / 'sea'), '--out', str(out), '--rate', '0.5',
-                  '--drain', '5', timeout=90)
+    result = wave('run', '--bag', str(ROOT / 'bags' / 'sea'), '--out', str(out), timeout=90)
     assert result.returncode == 0, result.stderr[-2000:]
 
     report = tmp_path / 'waves.json'
@@ -32,19 +32,19 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
                       'n_detections', 'n_tti_samples', 'tti_coverage', 'tti_abs_error_median_ci95_s', 'n_tti_waves'}
     assert set(m['tti_abs_error_median_s']) == {'1', '2', '3', '5', '10'}
     assert m['duplicate_stamps'].get('/waves/lines', 0) == 0
-    # frames through the whole graph: measured 20-39 of 40, depending on the machine's load
-    assert m['n_frames'] >= 15
+    # every frame through the whole graph, however loaded the machine
+    assert m['n_frames'] == 30
     assert m['n_truth_crests'] >= 4 * m['n_frames']  # scored crest pieces within 20 m: 6.8 per frame
 
     # lines (truth: visible crest pieces, prominence >= 0.1 m, >= 15 px, within 20 m): measured
-    # precision 0.950, recall 0.712, median range error 0.092 (29 frames). Before the simulator
+    # precision 0.941, recall 0.716, median range error 0.088 (30 frames). Before the simulator
     # drew near crests on their ridges instead of on ripples metres behind them: 0.961, 0.774,
     # 0.098. The offline disparity detector reproduces the graph's lines
     assert m['precision'] >= 0.75
     assert m['recall'] >= 0.6
     assert m['range_rel_error_median'] <= 0.15
     # the lines beat the same lines moved 6 px off their crests (chance level: measured precision
-    # 0.66, recall 0.32; far away, where crests lie a few px apart, chance alone scores 0.9)
+    # 0.64, recall 0.32; far away, where crests lie a few px apart, chance alone scores 0.9)
     ctl = m['lines_shifted_control']
     assert ctl['shift_px'] == 6.0
     assert m['precision'] >= ctl['precision'] + 0.15 and m['recall'] >= ctl['recall'] + 0.2
@@ -52,20 +52,20 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     assert abs(by['disparity']['precision'] - m['precision']) <= 0.1
     assert abs(by['disparity']['recall'] - m['recall']) <= 0.1
     # the seed's claim on this bag: disparity lines are more precise than grey-image lines
-    # (measured 0.96 vs 0.26)
+    # (measured 0.94 vs 0.29)
     assert by['rgb'] is not None and by['disparity']['precision'] > by['rgb']['precision']
 
     # tracks: confirmed tracks exist and those on truth waves approach, at the truth's range
     tr = m['tracks']
-    assert tr['n_confirmed_tracks'] >= 2  # measured 5
-    assert tr['n_associated_samples'] >= 5  # measured 6-10
+    assert tr['n_confirmed_tracks'] >= 2  # measured 4
+    assert tr['n_associated_samples'] >= 5  # measured 8
     assert tr['closing_speed_positive_fraction'] >= 0.8  # measured 1.0
-    assert tr['track_range_abs_error_median_m'] <= 1.5  # m, measured 0.18-0.69
+    assert tr['track_range_abs_error_median_m'] <= 1.5  # m, measured 0.70
     # TTI against the simulator's arrival times, over every associated sample of an arriving wave.
     # On this 3 s bag every track is young (a track confirms once its speed is certain, after about
-    # 1 s), and whether the track on the 10 m wave confirms at 0.9 s (TTI 2 s) or 1.3 s (1.6 s,
-    # between the +-0.25 s bins) depends on the first frames the graph receives: measured 6-10
-    # samples, medians 0.15-0.3 s; the 30 s scenes of the issue notes measure 0.2-0.4 s at 2 s.
+    # 1 s), so few samples fall into the +-0.25 s bins: measured 8 samples, median 0.18 s (the 1 s
+    # bin 0.40 s); the 30 s scenes of the issue notes measure 0.2-0.4 s at 2 s. (Before the replay
+    # was lossless, which frames the graph dropped decided between 6 and 10 samples.)
     assert tr['n_tti_samples_all'] >= 4, 'no confirmed track was associated with a truth wave that arrives'
     assert tr['tti_abs_error_median_all_s'] <= 0.6
     tti = {k: v for k, v in m['tti_abs_error_median_s'].items() if v is not None}

@@ -10,15 +10,18 @@ from __future__ import annotations
 
 import dataclasses
 import sys
+import time
+from collections import deque
 
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 from wave_stereo_msgs.msg import HorizonLine
 
 from horizon_imu.horizon import HorizonDetector, HorizonParams
 from wave_perception.image_msgs import image_to_array, to_gray
-from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node
+from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, sensor_input_qos
 
 #: fields of HorizonParams that come from CameraInfo, not from parameters
 _INTRINSICS = ('fx', 'fy', 'cx', 'cy')
@@ -42,8 +45,18 @@ class HorizonNode(Node):
         self.drops = InputDrops(self)
         self._intrinsics: tuple[float, float, float, float] | None = None
         self._warned_no_info = False
-        self.create_subscription(Image, 'stereo/left/image_raw', self._on_image, qos_profile_sensor_data)
-        self.create_subscription(CameraInfo, 'stereo/left/camera_info', self._on_info, qos_profile_sensor_data)
+        # the first images often come before their camera_info: they wait for it, so that roll and
+        # pitch do not depend on which arrived first
+        self.camera_info_wait = self.declare_parameter('camera_info_wait', 1.0, ParameterDescriptor(
+            description='s (wall clock) the first images wait for a camera_info before the default '
+                        'field of view is used')).value
+        if not self.camera_info_wait >= 0:
+            raise ValueError(f'camera_info_wait must be >= 0 s, got {self.camera_info_wait}')
+        self._waiting: deque[Image] = deque(maxlen=5)
+        self._first_image_s: float | None = None
+        sensor = sensor_input_qos(self)
+        self.create_subscription(Image, 'stereo/left/image_raw', self._on_image, sensor)
+        self.create_subscription(CameraInfo, 'stereo/left/camera_info', self._on_info, sensor)
         self.pub = self.create_publisher(HorizonLine, 'horizon',
                                          QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
 
@@ -57,8 +70,23 @@ class HorizonNode(Node):
         if self._intrinsics != (fx, fy, cx, cy):
             self._intrinsics = (fx, fy, cx, cy)
             self.detector = HorizonDetector(dataclasses.replace(self.params, fx=fx, fy=fy, cx=cx, cy=cy))
+        while self._waiting:
+            self._detect(self._waiting.popleft())
 
     def _on_image(self, msg: Image) -> None:
+        if self._intrinsics is None:
+            now = time.monotonic()
+            self._first_image_s = self._first_image_s if self._first_image_s is not None else now
+            if now - self._first_image_s < self.camera_info_wait:
+                if len(self._waiting) == self._waiting.maxlen:
+                    self.drops.drop('stereo/left/image_raw', 'no camera_info yet (kept the newest frames)')
+                self._waiting.append(msg)
+                return
+            while self._waiting:
+                self._detect(self._waiting.popleft())
+        self._detect(msg)
+
+    def _detect(self, msg: Image) -> None:
         try:
             gray = to_gray(image_to_array(msg), msg.encoding)
         except ValueError as exc:

@@ -10,6 +10,7 @@ import cv2
 import numpy as np
 import pytest
 import rclpy
+from rclpy.parameter import Parameter
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import CameraInfo
 from std_msgs.msg import Header
@@ -44,8 +45,13 @@ def _capture(node):
     return got
 
 
+def _without_camera_info() -> HorizonNode:
+    """A node that does not wait for a camera_info (an uncalibrated IR camera has none)."""
+    return HorizonNode(parameter_overrides=[Parameter('camera_info_wait', value=0.0)])
+
+
 def test_real_frames_give_the_true_horizon_with_the_image_header(ros):
-    node = HorizonNode()
+    node = _without_camera_info()
     got = _capture(node)
     truth = _truth(10)
     for i, (path, _, _) in enumerate(truth):
@@ -91,8 +97,31 @@ def test_attitude_uses_camera_info_intrinsics(ros):
     node.destroy_node()
 
 
-def test_no_horizon_and_bad_images(ros):
+def test_images_before_the_camera_info_wait_for_it(ros):
+    fx, w, h = 500.0, 640, 360
+    slope, intercept = line_from_attitude(0.0, math.radians(-4.0), fx, fx, w / 2, h / 2)
+    u, v = np.meshgrid(np.arange(w), np.arange(h))
+    rng = np.random.default_rng(2)
+    sea = v > slope * u + intercept
+    img = np.where(sea, 90.0, 170.0) + rng.normal(0, 2.0, (h, w)) + sea * rng.normal(0, 6.0, (h, w))
+    img = np.clip(img, 0, 255).astype(np.uint8)
     node = HorizonNode()
+    got = _capture(node)
+    for i in range(2):
+        node._on_image(array_to_image(img, 'mono8', Header(stamp=Time(sec=i))))
+    assert got == []
+    info = CameraInfo(width=w, height=h)
+    info.p = [fx, 0.0, w / 2, 0.0, 0.0, fx, h / 2, 0.0, 0.0, 0.0, 1.0, 0.0]
+    node._on_info(info)
+    # both frames, in order, with the camera_info's intrinsics (without it, the 50 deg default field
+    # of view reads -2.8 deg)
+    assert [m.header.stamp.sec for m in got] == [0, 1]
+    assert all(m.valid and math.degrees(m.pitch) == pytest.approx(-4.0, abs=0.2) for m in got)
+    node.destroy_node()
+
+
+def test_no_horizon_and_bad_images(ros):
+    node = _without_camera_info()
     got = _capture(node)
     node._on_image(array_to_image(np.full((288, 384), 128, np.uint8), 'mono8', Header()))
     assert len(got) == 1 and not got[0].valid

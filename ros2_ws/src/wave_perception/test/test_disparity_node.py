@@ -94,18 +94,34 @@ def test_good_pair_gives_disparity_with_left_header_and_fields(ros):
     node.destroy_node()
 
 
+def test_a_pair_before_its_camera_info_waits_for_it(ros):
+    # a replay's first pair usually arrives before the first camera_info; it is not lost
+    node = DisparityNode()
+    cap = Capture(node)
+    left, right = _pair(12)
+    _feed(node, left, right, _header(0))
+    infos = _infos()
+    node._on_info('left', infos[0])
+    assert cap.disparity == []
+    node._on_info('right', infos[1])
+    assert len(cap.disparity) == 1 and cap.disparity[0].header == _header(0)
+    assert node.drops.total == 0
+    node.destroy_node()
+
+
 def test_bad_inputs_are_dropped_counted_and_the_node_keeps_running(ros):
     node = DisparityNode()
     cap = Capture(node)
     left, right = _pair(10)
-    # 1. no camera_info yet
+    # 1. no camera_info yet: the pair waits for it, and is dropped when a newer one replaces it
     _feed(node, left, right, _header(1))
-    # 2. uncalibrated camera_info (K[0] == 0)
+    assert node.drops.total == 0
+    _feed(node, left, right, _header(2))
+    # 2. uncalibrated camera_info (K[0] == 0): the waiting pair is processed with it
     bad_infos = _infos()
     bad_infos[0].k = [0.0] * 9
     for side, info in zip(('left', 'right'), bad_infos):
         node._on_info(side, info)
-    _feed(node, left, right, _header(2))
     for side, info in zip(('left', 'right'), _infos()):
         node._on_info(side, info)
     # 3. mismatched sizes

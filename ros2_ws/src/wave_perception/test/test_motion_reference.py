@@ -35,6 +35,25 @@ def test_invalid_horizon_is_not_used_and_the_nearest_fresh_one_is():
     assert ref.select(1000 * MS, CAM) == ("horizon", (0.0, 111.0))
 
 
+def test_a_frame_waits_for_its_horizon_only_while_it_may_still_come():
+    ref = MotionReference("auto")
+    # before any horizon: only if a horizon node is known to be up
+    assert not ref.horizon_pending(1000 * MS)
+    assert ref.horizon_pending(1000 * MS, publisher_seen=True)
+    ref.add_horizon(1000 * MS, 0.0, 100.0)
+    assert not ref.horizon_pending(1000 * MS) and not ref.horizon_pending(900 * MS)
+    assert ref.horizon_pending(1100 * MS)
+    # an invalid horizon of the frame still settles it (the frame then uses the IMU or nothing)
+    ref.add_horizon(1100 * MS, 0.0, 0.0, valid=False)
+    assert not ref.horizon_pending(1100 * MS)
+    # a late horizon of an older frame does not move the newest back
+    ref.add_horizon(1050 * MS, 0.0, 100.0)
+    assert not ref.horizon_pending(1100 * MS)
+    for mode in ("imu", "none"):
+        other = MotionReference(mode)
+        assert not other.horizon_pending(1000 * MS, publisher_seen=True)
+
+
 def test_modes_ignore_the_other_reference():
     h = MotionReference("horizon")
     h.add_imu(0, LEVEL)

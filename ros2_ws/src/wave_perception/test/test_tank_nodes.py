@@ -59,7 +59,10 @@ def test_boxes_from_yaml_name_the_markers_and_dropped_frames_are_interpolated(ro
     status = np.array([[m.status for m in msg.markers] for msg in got])
     assert (status == MarkerObservation.STATUS_INTERPOLATED).any()
     assert (status == MarkerObservation.STATUS_LOST).sum() == 0
-    assert node.drops.total >= 1
+    # the one drop is the two missing frames: the first pair, which comes before the bag's first
+    # camera_info, waited for it
+    assert list(node.drops.counts.values()) == [1], node.drops.counts
+    assert 'never arrived' in next(iter(node.drops.counts))[1]
     node.destroy_node()
 
 

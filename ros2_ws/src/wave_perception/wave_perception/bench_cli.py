@@ -233,7 +233,8 @@ def bench_soak(args) -> dict:
 
     print(f'soak: looping {bag} through the graph for {minutes:g} min', file=sys.stderr)
     run_graph(str(bag), work / 'out', graph=load_graph(), loop_for_s=minutes * 60.0,
-              keep_inputs=['/stereo/left/camera_info'], monitor=monitor, progress=False, log_dir=work / 'logs')
+              keep_inputs=['/stereo/left/camera_info'], monitor=monitor, progress=False, log_dir=work / 'logs',
+              input_queue_depth=None)   # the live queues: a soak measures drops and latency as on the boat
     published: list[tuple[int, int]] = []          # (receive ns, stamp ns) of each input frame
     counts: dict[str, int] = {}
     latencies = []

@@ -16,12 +16,12 @@ from collections import deque
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 from stereo_msgs.msg import DisparityImage
 
 from wave_perception.image_msgs import array_to_image, image_to_array
-from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, stamp_ns
+from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, sensor_input_qos, stamp_ns
 from wave_perception.stamp_sync import StampSynchronizer
 from wave_perception.stereo import CameraModel, StereoMatcher, StereoParams, disparity_to_points
 
@@ -64,10 +64,12 @@ class DisparityNode(Node):
         self.infos: dict[str, CameraInfo | None] = {'left': None, 'right': None}
         self._matcher: StereoMatcher | None = None
         self._matcher_key: tuple | None = None
+        # the first pair often arrives before its camera_info: it waits for it instead of being lost
+        self._waiting_for_info: tuple[Image, Image] | None = None
         self.frames = 0
         self.latency_ms: deque[float] = deque(maxlen=1000)   # capture stamp -> publish, ms
 
-        sensor = qos_profile_sensor_data
+        sensor = sensor_input_qos(self)
         self.create_subscription(Image, 'stereo/left/image_raw', lambda m: self._on_image('left', m), sensor)
         self.create_subscription(Image, 'stereo/right/image_raw', lambda m: self._on_image('right', m), sensor)
         self.create_subscription(CameraInfo, 'stereo/left/camera_info', lambda m: self._on_info('left', m), sensor)
@@ -80,12 +82,22 @@ class DisparityNode(Node):
 
     def _on_info(self, side: str, msg: CameraInfo) -> None:
         self.infos[side] = msg
+        if self._waiting_for_info is not None and None not in self.infos.values():
+            left, right = self._waiting_for_info
+            self._waiting_for_info = None
+            self._process(left, right)
 
     def _on_image(self, side: str, msg: Image) -> None:
         stamp = stamp_ns(msg.header.stamp)
         pair = self.sync.add_left(stamp, msg) if side == 'left' else self.sync.add_right(stamp, msg)
-        if pair is not None:
-            self._process(pair.left, pair.right)
+        if pair is None:
+            return
+        if None in self.infos.values():
+            if self._waiting_for_info is not None:
+                self.drops.drop('stereo/left/image_raw', 'no camera_info received yet')
+            self._waiting_for_info = (pair.left, pair.right)
+            return
+        self._process(pair.left, pair.right)
 
     def _matcher_for(self) -> StereoMatcher:
         left, right = self.infos['left'], self.infos['right']

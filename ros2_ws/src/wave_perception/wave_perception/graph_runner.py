@@ -2,9 +2,12 @@
 
 In a pip environment there is no ``ros2 launch``, so this runner starts every node of
 ``config/graph.yaml`` as its own process (the same executables and parameter files the
-launch file uses on a full ROS install), then the recorder, then the player. When the bag
-has been played it waits ``--drain`` seconds for the last outputs, stops everything with
-SIGINT (SIGKILL after a grace period) and prints what was recorded. A node that dies is
+launch file uses on a full ROS install), then the recorder, then the player. The nodes'
+sensor inputs get deep queues (``input_queue_depth``), so that a node which falls behind on a
+loaded machine works through its backlog instead of dropping frames (``--realtime`` keeps the
+live queues). When the bag has been played it waits at least ``--drain`` seconds and then
+until the nodes are idle, stops everything with SIGINT (SIGKILL after a grace period) and
+prints what was recorded. A node that dies is
 restarted up to ``restart_limit`` times, with a log line each time. Children die with the
 runner (PR_SET_PDEATHSIG), so no process is left behind.
 """
@@ -25,8 +28,15 @@ from pathlib import Path
 import yaml
 
 from wave_perception.bagio import BagError, bag_topics, open_bag
+from wave_perception.rosutil import INPUT_QUEUE_DEPTH, INPUT_RELIABLE
 
 _PR_SET_PDEATHSIG = 1
+#: sensor-input queue of the nodes in a replay: 10 s of frames at 10 Hz
+REPLAY_INPUT_QUEUE_DEPTH = 100
+#: s a frame waits for its horizon in a replay (wave_lines' horizon_wait)
+REPLAY_HORIZON_WAIT_S = 5.0
+#: the graph's nodes together below this many cores: idle (timers and discovery only)
+IDLE_CORES = 0.1
 #: simulator truth recorded with the outputs of a run (the truth images are left in the input bag)
 SMALL_TRUTH_TOPICS = ('/truth/waves', '/truth/horizon', '/truth/attitude', '/truth/camera_imu', '/truth/markers',
                       '/truth/probe')
@@ -173,12 +183,20 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
               record_inputs: bool = False, drain_s: float = 1.0, restart_limit: int = 3,
               settle_s: float = 1.0, log_dir: Path | None = None, progress: bool = True,
               node_parameters: dict[str, object] | None = None, loop_for_s: float | None = None,
-              keep_inputs: Sequence[str] = (), monitor=None) -> RunResult:
+              keep_inputs: Sequence[str] = (), monitor=None,
+              input_queue_depth: int | None = REPLAY_INPUT_QUEUE_DEPTH,
+              drain_max_s: float = 60.0) -> RunResult:
     """Start ``graph``, replay ``bag`` into it, record the outputs into ``output``; blocking.
 
     loop_for_s: replay the bag in a loop for this long (a soak run) instead of once.
     keep_inputs: input topics recorded as well (small ones, e.g. a camera_info for latency).
     monitor: called as monitor(elapsed_s, {node name: pid}) about every 50 ms while playing.
+    input_queue_depth: a lossless replay (see rosutil.sensor_input_qos): the player publishes
+        every topic reliable and the nodes' sensor inputs are reliable with this queue depth, so
+        that a node that falls behind catches up instead of losing frames. None keeps the live
+        QoS (best effort, keep last 5: a busy node drops the older frames, as on the boat).
+    drain_s, drain_max_s: after the bag, wait at least ``drain_s``, then until the nodes are idle
+        (their backlog worked through), at most ``drain_max_s`` in all.
     """
     reader = open_bag(bag)
     input_topics = set(bag_topics(reader))
@@ -188,6 +206,13 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
     log_dir = log_dir or output.parent / f'{output.name}_logs'
     log_dir.mkdir(parents=True, exist_ok=True)
 
+    lossless = input_queue_depth is not None
+    if lossless:
+        # and frames wait for their horizon as long as a backlog may hold it back
+        node_parameters = {INPUT_QUEUE_DEPTH: int(input_queue_depth), INPUT_RELIABLE: True,
+                           'horizon_wait': REPLAY_HORIZON_WAIT_S,
+                           'expect_horizon': any('/horizon' in spec.outputs for spec in graph),
+                           **(node_parameters or {})}
     nodes = [ManagedProcess(spec.name, [str(package_executable(spec.package, spec.executable)),
                                         *ros_args(spec, node_parameters)],
                             restart_limit=restart_limit, log_dir=log_dir) for spec in graph]
@@ -203,7 +228,8 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
         '-p', f'rate:={float(rate)}', '-p', 'wait_for_subscribers:=10.0',
         '-p', f'loop:={"true" if loop_for_s else "false"}',
         '-p', f'restamp_loops:={"true" if loop_for_s else "false"}',
-        '-p', f'wait_topics:={yaml_list(outputs)}'], log_dir=log_dir)
+        '-p', f'wait_topics:={yaml_list(outputs)}',
+        '-p', f'reliable_depth:={int(input_queue_depth) if lossless else 0}'], log_dir=log_dir)
     everything = [*nodes, recorder, player]
 
     stopping = {'flag': False}
@@ -244,9 +270,7 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
             time.sleep(0.05)
         player_code = player.poll() if loop_for_s is None else 0
         if not stopping['flag']:
-            deadline = time.monotonic() + drain_s
-            while time.monotonic() < deadline and not stopping['flag']:
-                time.sleep(0.05)
+            drain_until_idle(nodes, drain_s, max(drain_max_s, drain_s), stopping)
     finally:
         stop_all(everything)
         for s, handler in previous.items():
@@ -264,6 +288,39 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
         except BagError:
             counts = {}
     return RunResult(output, counts, player_code or 0, {n.name: n.restarts for n in nodes})
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far, s (0 if it is gone)."""
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+    except (OSError, IndexError):
+        return 0.0
+    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+
+
+def drain_until_idle(nodes: Sequence[ManagedProcess], min_s: float, max_s: float, stopping: dict,
+                     window_s: float = 0.5, idle_cores: float = IDLE_CORES) -> float:
+    """Wait at least ``min_s``, then until the nodes together use less than ``idle_cores`` of a
+    core over ``window_s`` (no backlog left), at most ``max_s``; returns the time waited, s."""
+    t0 = time.monotonic()
+
+    def graph_cpu() -> float:
+        return sum(cpu_seconds(n.proc.pid) for n in nodes if n.proc is not None and n.poll() is None)
+
+    before, t_before = graph_cpu(), time.monotonic()
+    while not stopping['flag']:
+        time.sleep(0.05)
+        now = time.monotonic()
+        if now - t0 >= max_s:
+            break
+        if now - t_before >= window_s:
+            used = graph_cpu()
+            busy = (used - before) / (now - t_before)
+            if now - t0 >= min_s and busy < idle_cores:
+                break
+            before, t_before = used, now
+    return time.monotonic() - t0
 
 
 def restart_node(proc: ManagedProcess) -> None:
@@ -315,7 +372,12 @@ def run_main(argv: list[str]) -> int:
     parser.add_argument('--rate', type=float, default=1.0, help='playback speed factor')
     parser.add_argument('--graph', type=Path, help='graph YAML (default: wave_perception config/graph.yaml)')
     parser.add_argument('--record-inputs', action='store_true', help='record the replayed input topics too')
-    parser.add_argument('--drain', type=float, default=1.0, help='seconds to wait for outputs after the bag')
+    parser.add_argument('--drain', type=float, default=1.0,
+                        help='seconds to wait at least after the bag, before waiting until the nodes are idle '
+                             '(at most 60 s)')
+    parser.add_argument('--realtime', action='store_true',
+                        help='keep the nodes\' live input queues: a node that falls behind drops frames, as on '
+                             'the boat (default: deep queues, no frame lost on a slow machine)')
     parser.add_argument('--foxglove', nargs='?', const=8765, type=int, metavar='PORT',
                         help='also serve the graph live over a Foxglove WebSocket (default port 8765)')
     args = parser.parse_args(argv)
@@ -330,6 +392,7 @@ def run_main(argv: list[str]) -> int:
         print(f'wave run: Foxglove WebSocket on port {args.foxglove} (open ws://<this host>:{args.foxglove})',
               file=sys.stderr)
     result = run_graph(args.bag, output, graph=graph, rate=args.rate,
-                       record_inputs=args.record_inputs, drain_s=args.drain)
+                       record_inputs=args.record_inputs, drain_s=args.drain,
+                       input_queue_depth=None if args.realtime else REPLAY_INPUT_QUEUE_DEPTH)
     print_counts(result)
     return 0

@@ -43,13 +43,26 @@ class MotionReference:
         self.imu_time_offset_ns = int(imu_time_offset_ns)
         self.imu_max_gap_ns = int(imu_max_gap_ns)
         self._horizons: deque[tuple[int, float, float]] = deque(maxlen=horizons)
+        self._newest_horizon_ns: int | None = None   # of any horizon message, valid or not
         self._imu_stamps: deque[int] = deque(maxlen=imu_samples)
         self._imu_quats: deque[tuple[float, float, float, float]] = deque(maxlen=imu_samples)
 
     def add_horizon(self, stamp_ns: int, slope: float, intercept: float, valid: bool = True) -> None:
         """A detected horizon v = slope u + intercept (px) of the frame captured at stamp_ns."""
+        if self._newest_horizon_ns is None or stamp_ns > self._newest_horizon_ns:
+            self._newest_horizon_ns = int(stamp_ns)
         if valid:
             self._horizons.append((int(stamp_ns), float(slope), float(intercept)))
+
+    def horizon_pending(self, stamp_ns: int, publisher_seen: bool = False) -> bool:
+        """True while the horizon of the frame at stamp_ns may still come: the mode uses the
+        horizon, and no horizon of this frame or a later one has arrived yet, although horizons
+        have been arriving (or, before the first, ``publisher_seen``: a horizon node is up)."""
+        if self.mode not in ("auto", "horizon"):
+            return False
+        if self._newest_horizon_ns is None:
+            return publisher_seen
+        return self._newest_horizon_ns < stamp_ns
 
     def add_imu(self, stamp_ns: int, quat_xyzw: tuple[float, float, float, float]) -> None:
         """An IMU orientation (ENU/FLU quaternion x, y, z, w) at stamp_ns on the IMU clock."""

@@ -45,8 +45,14 @@ class BagPlayerNode(Node):
         d('wait_topics', [''], ParameterDescriptor(
             description='Other topics that must have a subscriber before playing (e.g. outputs a recorder '
                         'must catch)'))
+        d('reliable_depth', 0, ParameterDescriptor(
+            description='0: publish every topic with its recorded QoS; N: publish every topic reliable, keep last '
+                        '>= N (a lossless replay into nodes whose inputs are reliable, see input_reliable)'))
         p = self.get_parameter
         bag = p('bag').value
+        reliable_depth = p('reliable_depth').value
+        if not isinstance(reliable_depth, int) or reliable_depth < 0:
+            raise BagError(f'reliable_depth must be an integer >= 0, got {reliable_depth!r}')
         if not bag:
             raise BagError('parameter bag is empty: give the bag to play')
         self.reader = open_bag(bag)
@@ -63,8 +69,11 @@ class BagPlayerNode(Node):
                 msg_class = import_message_type(info.msgtype)
             except UnknownMessageType as exc:
                 raise BagError(f'{bag}: topic {name}: {exc}') from None
-            self.publishers_by_topic[name] = self.create_publisher(
-                msg_class, name, qos_from_bag(info.qos))
+            qos = qos_from_bag(info.qos)
+            if reliable_depth:
+                qos.reliability = ReliabilityPolicy.RELIABLE
+                qos.depth = max(qos.depth, reliable_depth)
+            self.publishers_by_topic[name] = self.create_publisher(msg_class, name, qos)
         duration = p('duration').value
         self.playback = BagPlayback(self.reader, list(self.topics), rate=p('rate').value,
                                     start_s=p('start').value, duration_s=duration if duration > 0 else None,

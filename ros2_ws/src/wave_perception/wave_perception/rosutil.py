@@ -19,7 +19,9 @@ from rclpy.qos import (
     LivelinessPolicy,
     QoSProfile,
     ReliabilityPolicy,
+    qos_profile_sensor_data,
 )
+from rcl_interfaces.msg import ParameterDescriptor
 from rosbags.interfaces import (
     Qos,
     QosDurability,
@@ -136,6 +138,35 @@ def subscription_qos_for(publisher_profiles: Sequence[QoSProfile], depth: int = 
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
         durability=DurabilityPolicy.TRANSIENT_LOCAL if latched else DurabilityPolicy.VOLATILE,
     )
+
+
+#: the parameters that set a node's sensor-input QoS (see sensor_input_qos)
+INPUT_QUEUE_DEPTH = 'input_queue_depth'
+INPUT_RELIABLE = 'input_reliable'
+
+
+def sensor_input_qos(node: Node) -> QoSProfile:
+    """The QoS of a node's sensor subscriptions, from two parameters it declares here.
+
+    Live (the defaults): rclpy's sensor-data profile, best effort, volatile, keep last 5: a node
+    that falls behind goes on with the newest frames, and any camera driver's publisher matches.
+    A bag replay (``./wave run``) sets ``input_reliable`` and a deep ``input_queue_depth``, and
+    its player publishes reliable: a node that stalls for a moment (a loaded machine) works
+    through the backlog instead of losing frames, so a replay gives the same outputs on a slow
+    machine as on a fast one. (Best effort with a deep queue is not enough: under load, Fast DDS
+    lost bursts of 3-8 frames of 1.5 MB before they reached the queue.)
+    """
+    depth = node.declare_parameter(INPUT_QUEUE_DEPTH, qos_profile_sensor_data.depth, ParameterDescriptor(
+        description='messages kept per sensor subscription while the node is busy (5 live; a bag '
+                    'replay sets more)')).value
+    reliable = node.declare_parameter(INPUT_RELIABLE, False, ParameterDescriptor(
+        description='subscribe to the sensor topics reliable (a lossless bag replay; a live best-effort '
+                    'camera driver would not match)')).value
+    if not isinstance(depth, int) or depth < 1:
+        raise ValueError(f'{INPUT_QUEUE_DEPTH} must be an integer >= 1, got {depth!r}')
+    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.VOLATILE)
 
 
 def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None,

@@ -23,13 +23,13 @@ import numpy as np
 from geometry_msgs.msg import Point
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from wave_stereo_msgs.msg import MarkerArray, MarkerObservation, SeaState
 
 from wave_perception.image_msgs import image_to_array
-from wave_perception.rosutil import InputDrops, run_node, stamp_ns, time_from_ns
+from wave_perception.rosutil import InputDrops, run_node, sensor_input_qos, stamp_ns, time_from_ns
 from wave_perception.seastate import analyse_series
 from wave_perception.stamp_sync import StampSynchronizer
 from wave_perception.tank_markers import HSVThresholds, MarkerTracker, TrackerParams
@@ -91,10 +91,12 @@ class TankMarkersNode(Node):
             raise ValueError(f'still_frames must be >= 1, got {self.still_frames}')
         self.tracker: MarkerTracker | None = None
         self.info: CameraInfo | None = None
+        # the first pair often arrives before the camera_info: it waits for it instead of being lost
+        self._waiting_for_info: tuple[Image, Image] | None = None
         self.sync = StampSynchronizer(tolerance_ns=0, queue_size=5)
         self.drops = InputDrops(self)
         self.frames = 0
-        sensor = qos_profile_sensor_data
+        sensor = sensor_input_qos(self)
         self.create_subscription(Image, 'tank/left/image_raw', lambda m: self._on_image('left', m), sensor)
         self.create_subscription(Image, 'tank/right/image_raw', lambda m: self._on_image('right', m), sensor)
         self.create_subscription(CameraInfo, 'tank/right/camera_info', self._on_info, sensor)
@@ -114,12 +116,22 @@ class TankMarkersNode(Node):
 
     def _on_info(self, msg: CameraInfo) -> None:
         self.info = msg
+        if self._waiting_for_info is not None:
+            left, right = self._waiting_for_info
+            self._waiting_for_info = None
+            self._process(left, right)
 
     def _on_image(self, side: str, msg: Image) -> None:
         stamp = stamp_ns(msg.header.stamp)
         pair = self.sync.add_left(stamp, msg) if side == 'left' else self.sync.add_right(stamp, msg)
-        if pair is not None:
-            self._process(pair.left, pair.right)
+        if pair is None:
+            return
+        if self.info is None:
+            if self._waiting_for_info is not None:
+                self.drops.drop('tank/left/image_raw', 'no tank/right/camera_info yet')
+            self._waiting_for_info = (pair.left, pair.right)
+            return
+        self._process(pair.left, pair.right)
 
     def _process(self, left: Image, right: Image) -> None:
         topic = 'tank/left/image_raw'

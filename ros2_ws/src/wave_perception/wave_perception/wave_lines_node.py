@@ -15,12 +15,13 @@ from __future__ import annotations
 
 import math
 import sys
+import time
 from collections import deque
 
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy, qos_profile_sensor_data
+from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, Imu
 from stereo_msgs.msg import DisparityImage
 from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, WaveLine, WaveLineArray
@@ -28,7 +29,7 @@ from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, WaveLine, WaveLi
 from wave_perception import jit
 from wave_perception.image_msgs import image_to_array, to_gray
 from wave_perception.motion_reference import MotionReference
-from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, stamp_ns
+from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, sensor_input_qos, stamp_ns
 from wave_perception.stamp_sync import StampSynchronizer
 from wave_perception.stereo import StereoGeometry
 from wave_perception.wave_lines import CameraModel, WaveLineDetector, WaveLineParams, warm_up
@@ -44,6 +45,8 @@ PARAM_DESCRIPTIONS = {
     'ridge_prominence_m': 'm, disparity source: also mark crest ridges that hide no water, elevation maxima '
                           'standing this far above the troughs on both sides along a column (0 = off)',
 }
+#: frames kept waiting for their horizon at most (then the oldest goes on without)
+MAX_WAITING_FRAMES = 30
 REFERENCES = {'none': TrackedWaveArray.REFERENCE_NONE, 'horizon': TrackedWaveArray.REFERENCE_HORIZON,
               'imu': TrackedWaveArray.REFERENCE_IMU}
 
@@ -72,6 +75,13 @@ class WaveLinesNode(Node):
             d('camera_imu_pitch_offset', math.radians(8.0),
               'rad, camera body pitch in the IMU body (positive = camera looks down)'),
             int(d('camera_imu_time_offset', 0.0, 's, IMU clock minus camera clock') * 1e9))
+        self.horizon_wait = d('horizon_wait', 0.2, 's (wall clock), longest a frame waits for its horizon '
+                                                  'before it falls back to the IMU; a bag replay sets more')
+        if not self.horizon_wait >= 0:
+            raise ValueError(f'horizon_wait must be >= 0 s, got {self.horizon_wait}')
+        self.expect_horizon = d('expect_horizon', False, 'wait for the first horizon even before a horizon '
+                                                         'publisher is discovered (a replay of a graph with '
+                                                         'a horizon node); dropped after one wait times out')
         self.detector = WaveLineDetector(self.params)
         # compile (or load) the numba kernels now, not on the first frame: ~15 s uncached
         warm_s = warm_up(self.params)
@@ -87,7 +97,7 @@ class WaveLinesNode(Node):
         self.images: deque[Image] = deque(maxlen=5)
         self.last_stamp = -1
         self._said_reference: str | None = None
-        sensor = qos_profile_sensor_data
+        sensor = sensor_input_qos(self)
         reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.create_subscription(DisparityImage, 'stereo/disparity',
                                  lambda m: self._pair('left', stamp_ns(m.header.stamp), m), reliable)
@@ -96,8 +106,10 @@ class WaveLinesNode(Node):
                                      lambda m: self._pair('right', stamp_ns(m.header.stamp), m), reliable)
         else:
             self.create_subscription(Image, 'stereo/left/image_raw', lambda m: self.images.append(m), sensor)
-        self.create_subscription(HorizonLine, 'horizon', lambda m: self.motion.add_horizon(
-            stamp_ns(m.header.stamp), m.slope, m.intercept, m.valid), reliable)
+        # frames whose horizon has not come yet: (arrival, monotonic s; disparity; confidence)
+        self.waiting: deque[tuple[float, DisparityImage, Image | None]] = deque()
+        self.create_subscription(HorizonLine, 'horizon', self._on_horizon, reliable)
+        self.create_timer(0.02, self._flush_waiting)
         self.create_subscription(Imu, 'imu/data', self._on_imu, sensor)
         self.create_subscription(CameraInfo, 'stereo/left/camera_info', lambda m: self._on_info('left', m), sensor)
         self.create_subscription(CameraInfo, 'stereo/right/camera_info', lambda m: self._on_info('right', m), sensor)
@@ -105,6 +117,35 @@ class WaveLinesNode(Node):
 
     def _on_info(self, side: str, msg: CameraInfo) -> None:
         self.infos[side] = msg
+
+    def _on_horizon(self, msg: HorizonLine) -> None:
+        self.motion.add_horizon(stamp_ns(msg.header.stamp), msg.slope, msg.intercept, msg.valid)
+        self._flush_waiting()
+
+    def _submit(self, disparity: DisparityImage, confidence: Image | None) -> None:
+        """Process a frame now, or keep it (in order) until its horizon has come."""
+        self.waiting.append((time.monotonic(), disparity, confidence))
+        self._flush_waiting()
+
+    def _flush_waiting(self) -> None:
+        """Process the waiting frames, oldest first, whose horizon has come or waited too long.
+
+        The horizon node usually publishes before the slower disparity node; when it lags, a
+        frame would otherwise fall back to the IMU depending on the machine's load.
+        """
+        now = time.monotonic()
+        while self.waiting:
+            arrived, disparity, confidence = self.waiting[0]
+            expected = self.expect_horizon or self.count_publishers('horizon') > 0
+            if self.motion.horizon_pending(stamp_ns(disparity.header.stamp), expected):
+                if now - arrived < self.horizon_wait and len(self.waiting) <= MAX_WAITING_FRAMES:
+                    return
+                if self.expect_horizon:
+                    self.expect_horizon = False
+                    self.get_logger().warning(f'no horizon within {self.horizon_wait:g} s of a frame: '
+                                              'no longer waiting for the first one')
+            self.waiting.popleft()
+            self._process(disparity, confidence)
 
     def _on_imu(self, msg: Imu) -> None:
         q = msg.orientation
@@ -115,11 +156,11 @@ class WaveLinesNode(Node):
 
     def _pair(self, side: str, stamp: int, msg) -> None:
         if self.params.source == 'rgb':
-            self._process(msg, None)
+            self._submit(msg, None)
             return
         pair = self.sync.add_left(stamp, msg) if side == 'left' else self.sync.add_right(stamp, msg)
         if pair is not None:
-            self._process(pair.left, pair.right)
+            self._submit(pair.left, pair.right)
 
     def _camera(self, disparity: DisparityImage) -> CameraModel:
         left, right = self.infos['left'], self.infos['right']

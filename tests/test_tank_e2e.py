@@ -18,6 +18,10 @@ def test_tank_run_gauges_every_marker_against_truth(tmp_path):
     out = tmp_path / 'run'
     result = wave('run', '--bag', str(ROOT / 'bags' / 'tank'), '--out', str(out), timeout=180)
     assert result.returncode == 0, result.stderr
+    # the replay is lossless: every frame reached the marker node (at rate 0.5 and live QoS, CI
+    # once lost 17 frames in a row under load)
+    log = (tmp_path / 'run_logs' / 'tank_markers.log').read_text()
+    assert 'never arrived' not in log and 'dropped input' not in log, log[-2000:]
     measured: dict[int, MarkerArray] = {}
     truth: dict[int, MarkerArray] = {}
     for conn, _, data in open_bag(out).messages():

@@ -15,13 +15,12 @@ from collections import deque
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 from wave_stereo_msgs.msg import HorizonLine
 
 from horizon_imu.horizon import HorizonDetector, HorizonParams
 from wave_perception.image_msgs import image_to_array, to_gray
-from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, sensor_input_qos
+from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, sensor_input_qos, stage_qos
 
 #: fields of HorizonParams that come from CameraInfo, not from parameters
 _INTRINSICS = ('fx', 'fy', 'cx', 'cy')
@@ -57,8 +56,7 @@ class HorizonNode(Node):
         sensor = sensor_input_qos(self)
         self.create_subscription(Image, 'stereo/left/image_raw', self._on_image, sensor)
         self.create_subscription(CameraInfo, 'stereo/left/camera_info', self._on_info, sensor)
-        self.pub = self.create_publisher(HorizonLine, 'horizon',
-                                         QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
+        self.pub = self.create_publisher(HorizonLine, 'horizon', stage_qos(self, 10))
 
     def _on_info(self, msg: CameraInfo) -> None:
         # rectified images are described by P; fall back to K for unrectified streams
@@ -91,6 +89,8 @@ class HorizonNode(Node):
             gray = to_gray(image_to_array(msg), msg.encoding)
         except ValueError as exc:
             self.drops.drop('stereo/left/image_raw', str(exc))
+            # "no horizon in this frame" is news too: wave_lines need not wait for one
+            self.pub.publish(HorizonLine(header=msg.header, valid=False))
             return
         if self._intrinsics is None and not self._warned_no_info:
             self.get_logger().warning('no camera_info yet: roll and pitch use a 50 deg default field of view')

@@ -128,5 +128,7 @@ def test_no_horizon_and_bad_images(ros):
     bad = array_to_image(np.zeros((10, 10), np.uint8), 'mono8', Header())
     bad.encoding = 'bayer_rggb8'
     node._on_image(bad)
-    assert len(got) == 1 and node.drops.total == 1
+    # dropped and counted, and published as a frame without a horizon (nobody waits for it)
+    assert node.drops.total == 1
+    assert len(got) == 2 and not got[1].valid
     node.destroy_node()

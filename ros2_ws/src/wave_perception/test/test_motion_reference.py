@@ -37,18 +37,24 @@ def test_invalid_horizon_is_not_used_and_the_nearest_fresh_one_is():
 
 def test_a_frame_waits_for_its_horizon_only_while_it_may_still_come():
     ref = MotionReference("auto")
-    # before any horizon: only if a horizon node is known to be up
+    up = dict(publisher_seen=True)
+    # only while a horizon node is up
     assert not ref.horizon_pending(1000 * MS)
-    assert ref.horizon_pending(1000 * MS, publisher_seen=True)
+    assert ref.horizon_pending(1000 * MS, **up)
     ref.add_horizon(1000 * MS, 0.0, 100.0)
-    assert not ref.horizon_pending(1000 * MS) and not ref.horizon_pending(900 * MS)
-    assert ref.horizon_pending(1100 * MS)
+    assert not ref.horizon_pending(1000 * MS, **up) and not ref.horizon_pending(900 * MS, **up)
+    assert ref.horizon_pending(1100 * MS, **up)
+    assert not ref.horizon_pending(1100 * MS)   # its node is gone: nothing will come
     # an invalid horizon of the frame still settles it (the frame then uses the IMU or nothing)
     ref.add_horizon(1100 * MS, 0.0, 0.0, valid=False)
-    assert not ref.horizon_pending(1100 * MS)
+    assert not ref.horizon_pending(1100 * MS, **up)
     # a late horizon of an older frame does not move the newest back
     ref.add_horizon(1050 * MS, 0.0, 100.0)
-    assert not ref.horizon_pending(1100 * MS)
+    assert not ref.horizon_pending(1100 * MS, **up)
+    # a frame that waited behind 100 newer horizons still finds its own
+    for k in range(100):
+        ref.add_horizon((1200 + 100 * k) * MS, 0.0, 100.0 + k)
+    assert ref.select(1200 * MS, CAM) == ("horizon", (0.0, 100.0))
     for mode in ("imu", "none"):
         other = MotionReference(mode)
         assert not other.horizon_pending(1000 * MS, publisher_seen=True)

@@ -2,6 +2,8 @@
 handlers are called directly; no ROS graph)."""
 from __future__ import annotations
 
+import time
+
 import numpy as np
 import pytest
 import rclpy
@@ -81,8 +83,36 @@ def test_without_its_horizon_a_frame_goes_on_with_the_imu_after_the_wait(ros):
     node.destroy_node()
 
 
+def test_frames_waiting_for_one_late_horizon_go_on_in_order(ros):
+    node, out = _node(horizon_wait=30.0)
+    node.count_publishers = lambda topic: 1   # a horizon node is up
+    for sec in (5, 6, 7):
+        _imu(node, sec)
+        _frame(node, sec)
+    assert out == []
+    _horizon(node, 6)                      # frames 5 and 6 are settled; 7 waits on
+    assert [m.header.stamp.sec for m in out] == [5, 6]
+    assert node.drops.total == 0           # none hit the stamp-not-newer drop
+    _horizon(node, 7)
+    assert [m.header.stamp.sec for m in out] == [5, 6, 7]
+    assert [m.reference for m in out] == [TrackedWaveArray.REFERENCE_IMU] + [TrackedWaveArray.REFERENCE_HORIZON] * 2
+    node.destroy_node()
+
+
+def test_the_timer_lets_a_frame_go_when_its_horizon_is_late(ros):
+    node, out = _node(expect_horizon=True, horizon_wait=0.05)
+    _imu(node, 5)
+    _frame(node, 5)
+    assert out == []
+    time.sleep(0.06)
+    node._flush_waiting()                  # what the node's 50 Hz timer calls
+    assert len(out) == 1 and out[0].reference == TrackedWaveArray.REFERENCE_IMU
+    node.destroy_node()
+
+
 def test_no_horizon_node_means_no_wait(ros):
     node, out = _node(horizon_wait=30.0)   # no horizon publisher, none expected
+    node.count_publishers = lambda topic: 0   # a stale participant of an earlier test must not count
     _imu(node, 5)
     _frame(node, 5)
     assert len(out) == 1 and out[0].reference == TrackedWaveArray.REFERENCE_IMU

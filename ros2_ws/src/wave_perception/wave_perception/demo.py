@@ -20,9 +20,9 @@ from pathlib import Path
 
 from wave_perception.graph_runner import load_graph, run_graph
 
-#: the default bags, in the order they are replayed, with their playback rates: the tank's
-#: colour frames (30 fps) are replayed at half speed so the marker node keeps up on two cores
-DEFAULT_BAGS = (('sea', 1.0), ('tank', 0.5))
+#: the default bags, in the order they are replayed, with their playback rates (the replay is
+#: lossless: a node that falls behind works through its queue)
+DEFAULT_BAGS = (('sea', 1.0), ('tank', 1.0))
 
 
 def repo_root() -> Path:

@@ -16,12 +16,12 @@ from collections import deque
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 from stereo_msgs.msg import DisparityImage
 
 from wave_perception.image_msgs import array_to_image, image_to_array
-from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, sensor_input_qos, stamp_ns
+from wave_perception.rosutil import (InputDrops, declare_parameters_from, run_node, sensor_input_qos, stage_qos,
+                                     stamp_ns)
 from wave_perception.stamp_sync import StampSynchronizer
 from wave_perception.stereo import CameraModel, StereoMatcher, StereoParams, disparity_to_points
 
@@ -75,7 +75,7 @@ class DisparityNode(Node):
         self.create_subscription(CameraInfo, 'stereo/left/camera_info', lambda m: self._on_info('left', m), sensor)
         self.create_subscription(CameraInfo, 'stereo/right/camera_info', lambda m: self._on_info('right', m),
                                  sensor)
-        out = QoSProfile(depth=5, reliability=ReliabilityPolicy.RELIABLE)
+        out = stage_qos(self, 5)
         self.disparity_pub = self.create_publisher(DisparityImage, 'stereo/disparity', out)
         self.confidence_pub = self.create_publisher(Image, 'stereo/confidence', out)
         self.points_pub = self.create_publisher(PointCloud2, 'stereo/points', out) if self.publish_points else None

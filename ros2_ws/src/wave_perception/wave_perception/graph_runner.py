@@ -31,11 +31,13 @@ from wave_perception.bagio import BagError, bag_topics, open_bag
 from wave_perception.rosutil import INPUT_QUEUE_DEPTH, INPUT_RELIABLE
 
 _PR_SET_PDEATHSIG = 1
-#: sensor-input queue of the nodes in a replay: 10 s of frames at 10 Hz
+#: the nodes' input queues in a replay: at least this deep, and as deep as the bag's busiest topic
+#: (the whole bag can wait in a queue) up to REPLAY_INPUT_QUEUE_MAX
 REPLAY_INPUT_QUEUE_DEPTH = 100
+REPLAY_INPUT_QUEUE_MAX = 1000
 #: s a frame waits for its horizon in a replay (wave_lines' horizon_wait)
 REPLAY_HORIZON_WAIT_S = 5.0
-#: the graph's nodes together below this many cores: idle (timers and discovery only)
+#: the graph's nodes and the recorder together below this many cores: idle (timers and discovery only)
 IDLE_CORES = 0.1
 #: simulator truth recorded with the outputs of a run (the truth images are left in the input bag)
 SMALL_TRUTH_TOPICS = ('/truth/waves', '/truth/horizon', '/truth/attitude', '/truth/camera_imu', '/truth/markers',
@@ -191,15 +193,18 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
     loop_for_s: replay the bag in a loop for this long (a soak run) instead of once.
     keep_inputs: input topics recorded as well (small ones, e.g. a camera_info for latency).
     monitor: called as monitor(elapsed_s, {node name: pid}) about every 50 ms while playing.
-    input_queue_depth: a lossless replay (see rosutil.sensor_input_qos): the player publishes
-        every topic reliable and the nodes' sensor inputs are reliable with this queue depth, so
-        that a node that falls behind catches up instead of losing frames. None keeps the live
-        QoS (best effort, keep last 5: a busy node drops the older frames, as on the boat).
+    input_queue_depth: a lossless replay (see rosutil.sensor_input_qos and stage_qos): the player
+        publishes every topic reliable, and the nodes' inputs and node-to-node topics are reliable
+        with a queue this deep or as deep as the bag's busiest topic (at most
+        REPLAY_INPUT_QUEUE_MAX), so that a node that falls behind catches up instead of losing
+        frames. None keeps the live QoS (best effort, keep last 5: a busy node drops the older
+        frames, as on the boat).
     drain_s, drain_max_s: after the bag, wait at least ``drain_s``, then until the nodes are idle
         (their backlog worked through), at most ``drain_max_s`` in all.
     """
     reader = open_bag(bag)
-    input_topics = set(bag_topics(reader))
+    topics_info = bag_topics(reader)
+    input_topics = set(topics_info)
     duration_s = (reader.end_time - reader.start_time) / 1e9 if reader.message_count else 0.0
     reader.close()
     python = sys.executable
@@ -208,6 +213,8 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
 
     lossless = input_queue_depth is not None
     if lossless:
+        busiest = max((t.count for t in topics_info.values()), default=0)
+        input_queue_depth = max(int(input_queue_depth), min(busiest, REPLAY_INPUT_QUEUE_MAX))
         # and frames wait for their horizon as long as a backlog may hold it back
         node_parameters = {INPUT_QUEUE_DEPTH: int(input_queue_depth), INPUT_RELIABLE: True,
                            'horizon_wait': REPLAY_HORIZON_WAIT_S,
@@ -270,7 +277,7 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
             time.sleep(0.05)
         player_code = player.poll() if loop_for_s is None else 0
         if not stopping['flag']:
-            drain_until_idle(nodes, drain_s, max(drain_max_s, drain_s), stopping)
+            drain_until_idle([*nodes, recorder], drain_s, max(drain_max_s, drain_s), stopping)
     finally:
         stop_all(everything)
         for s, handler in previous.items():
@@ -290,23 +297,32 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
     return RunResult(output, counts, player_code or 0, {n.name: n.restarts for n in nodes})
 
 
-def cpu_seconds(pid: int) -> float:
-    """User + system CPU time of a process so far, s (0 if it is gone)."""
+def busy_seconds(pid: int) -> float:
+    """Time a process has spent running or waiting to run, s, summed over its threads (0 if it
+    is gone): a node starved of CPU on a loaded machine still counts as busy."""
+    total_ns = 0
     try:
-        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
-    except (OSError, IndexError):
+        tasks = list(Path(f'/proc/{pid}/task').iterdir())
+    except OSError:
         return 0.0
-    return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    for task in tasks:
+        try:
+            run_ns, wait_ns = (int(x) for x in (task / 'schedstat').read_text().split()[:2])
+        except (OSError, ValueError):
+            continue
+        total_ns += run_ns + wait_ns
+    return total_ns / 1e9
 
 
 def drain_until_idle(nodes: Sequence[ManagedProcess], min_s: float, max_s: float, stopping: dict,
                      window_s: float = 0.5, idle_cores: float = IDLE_CORES) -> float:
-    """Wait at least ``min_s``, then until the nodes together use less than ``idle_cores`` of a
-    core over ``window_s`` (no backlog left), at most ``max_s``; returns the time waited, s."""
+    """Wait at least ``min_s``, then until the nodes together run (or wait to run) less than
+    ``idle_cores`` of a core over ``window_s`` (no backlog left), at most ``max_s``; returns the
+    time waited, s."""
     t0 = time.monotonic()
 
     def graph_cpu() -> float:
-        return sum(cpu_seconds(n.proc.pid) for n in nodes if n.proc is not None and n.poll() is None)
+        return sum(busy_seconds(n.proc.pid) for n in nodes if n.proc is not None and n.poll() is None)
 
     before, t_before = graph_cpu(), time.monotonic()
     while not stopping['flag']:

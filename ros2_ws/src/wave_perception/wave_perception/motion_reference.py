@@ -32,7 +32,7 @@ class MotionReference:
 
     def __init__(self, mode: str = "auto", horizon_max_age_s: float = 0.15, mount_roll: float = 0.0,
                  mount_pitch: float = 0.0, imu_time_offset_ns: int = 0, imu_max_gap_ns: int = 50_000_000,
-                 horizons: int = 20, imu_samples: int = 500) -> None:
+                 horizons: int = 256, imu_samples: int = 2000) -> None:
         if mode not in MODES:
             raise ValueError(f"reference must be one of {', '.join(MODES)}, got {mode!r}")
         if not horizon_max_age_s >= 0:
@@ -56,13 +56,14 @@ class MotionReference:
 
     def horizon_pending(self, stamp_ns: int, publisher_seen: bool = False) -> bool:
         """True while the horizon of the frame at stamp_ns may still come: the mode uses the
-        horizon, and no horizon of this frame or a later one has arrived yet, although horizons
-        have been arriving (or, before the first, ``publisher_seen``: a horizon node is up)."""
+        horizon, a horizon node is up (``publisher_seen``), and no horizon of this frame or a later
+        one has arrived yet. (The buffers hold ``horizons`` lines and ``imu_samples`` orientations:
+        enough for a frame that waited behind a replay's backlog.)"""
         if self.mode not in ("auto", "horizon"):
             return False
-        if self._newest_horizon_ns is None:
-            return publisher_seen
-        return self._newest_horizon_ns < stamp_ns
+        if not publisher_seen:
+            return False
+        return self._newest_horizon_ns is None or self._newest_horizon_ns < stamp_ns
 
     def add_imu(self, stamp_ns: int, quat_xyzw: tuple[float, float, float, float]) -> None:
         """An IMU orientation (ENU/FLU quaternion x, y, z, w) at stamp_ns on the IMU clock."""

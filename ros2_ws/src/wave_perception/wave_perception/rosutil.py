@@ -156,17 +156,33 @@ def sensor_input_qos(node: Node) -> QoSProfile:
     machine as on a fast one. (Best effort with a deep queue is not enough: under load, Fast DDS
     lost bursts of 3-8 frames of 1.5 MB before they reached the queue.)
     """
-    depth = node.declare_parameter(INPUT_QUEUE_DEPTH, qos_profile_sensor_data.depth, ParameterDescriptor(
-        description='messages kept per sensor subscription while the node is busy (5 live; a bag '
-                    'replay sets more)')).value
+    depth = input_queue_depth(node)
     reliable = node.declare_parameter(INPUT_RELIABLE, False, ParameterDescriptor(
         description='subscribe to the sensor topics reliable (a lossless bag replay; a live best-effort '
                     'camera driver would not match)')).value
-    if not isinstance(depth, int) or depth < 1:
-        raise ValueError(f'{INPUT_QUEUE_DEPTH} must be an integer >= 1, got {depth!r}')
     return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST,
                       reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.VOLATILE)
+
+
+def input_queue_depth(node: Node) -> int:
+    """The node's ``input_queue_depth`` parameter (declared on first use, default 5)."""
+    if not node.has_parameter(INPUT_QUEUE_DEPTH):
+        node.declare_parameter(INPUT_QUEUE_DEPTH, qos_profile_sensor_data.depth, ParameterDescriptor(
+            description='messages kept per input while the node is busy (5 live; a bag replay sets more, '
+                        'so that no frame is lost)'))
+    depth = node.get_parameter(INPUT_QUEUE_DEPTH).value
+    if not isinstance(depth, int) or depth < 1:
+        raise ValueError(f'{INPUT_QUEUE_DEPTH} must be an integer >= 1, got {depth!r}')
+    return depth
+
+
+def stage_qos(node: Node, live_depth: int) -> QoSProfile:
+    """Reliable, volatile, keep last ``live_depth`` or the node's ``input_queue_depth`` if deeper:
+    the QoS of the graph's node-to-node topics (disparity, horizon, lines, tracks), on both ends,
+    so that a replay's backlog is not overwritten between two nodes either."""
+    return QoSProfile(depth=max(int(live_depth), input_queue_depth(node)), history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
 
 
 def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None,

@@ -21,7 +21,6 @@ from collections import deque
 import numpy as np
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image, Imu
 from stereo_msgs.msg import DisparityImage
 from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, WaveLine, WaveLineArray
@@ -29,7 +28,8 @@ from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, WaveLine, WaveLi
 from wave_perception import jit
 from wave_perception.image_msgs import image_to_array, to_gray
 from wave_perception.motion_reference import MotionReference
-from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, sensor_input_qos, stamp_ns
+from wave_perception.rosutil import (INPUT_QUEUE_DEPTH, InputDrops, declare_parameters_from, run_node,
+                                     sensor_input_qos, stage_qos, stamp_ns)
 from wave_perception.stamp_sync import StampSynchronizer
 from wave_perception.stereo import StereoGeometry
 from wave_perception.wave_lines import CameraModel, WaveLineDetector, WaveLineParams, warm_up
@@ -94,11 +94,12 @@ class WaveLinesNode(Node):
         self.drops = InputDrops(self)
         self.sync = StampSynchronizer(tolerance_ns=0, queue_size=5)
         self.infos: dict[str, CameraInfo | None] = {'left': None, 'right': None}
-        self.images: deque[Image] = deque(maxlen=5)
+        sensor = sensor_input_qos(self)
+        # left images for source 'rgb', kept as long as a disparity frame can lag behind them
+        self.images: deque[Image] = deque(maxlen=self.get_parameter(INPUT_QUEUE_DEPTH).value + MAX_WAITING_FRAMES)
         self.last_stamp = -1
         self._said_reference: str | None = None
-        sensor = sensor_input_qos(self)
-        reliable = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        reliable = stage_qos(self, 10)
         self.create_subscription(DisparityImage, 'stereo/disparity',
                                  lambda m: self._pair('left', stamp_ns(m.header.stamp), m), reliable)
         if self.params.source != 'rgb':
@@ -120,6 +121,7 @@ class WaveLinesNode(Node):
 
     def _on_horizon(self, msg: HorizonLine) -> None:
         self.motion.add_horizon(stamp_ns(msg.header.stamp), msg.slope, msg.intercept, msg.valid)
+        self.expect_horizon = False   # it came: from now on the discovered publisher decides
         self._flush_waiting()
 
     def _submit(self, disparity: DisparityImage, confidence: Image | None) -> None:

@@ -12,11 +12,10 @@ import math
 import sys
 
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Header
 from wave_stereo_msgs.msg import TrackedWave, TrackedWaveArray, WaveLineArray
 
-from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, time_from_ns
+from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, stage_qos, time_from_ns
 from wave_perception.wave_tracker import TrackerParams, WaveTracker, measurements_from_lines
 
 PARAM_DESCRIPTIONS = {
@@ -34,7 +33,7 @@ class WaveTrackerNode(Node):
         self.params.validate()
         self.tracker = WaveTracker(self.params)
         self.drops = InputDrops(self)
-        qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        qos = stage_qos(self, 10)
         self.create_subscription(WaveLineArray, 'waves/lines', self._on_lines, qos)
         self.pub = self.create_publisher(TrackedWaveArray, 'waves/tracks', qos)
 

@@ -71,6 +71,26 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     tti = {k: v for k, v in m['tti_abs_error_median_s'].items() if v is not None}
     assert all(v <= 2.5 for v in tti.values()), m['tti_abs_error_median_s']
 
+    # pooling: the same run twice counts every frame, track and TTI sample twice, as two scenes
+    # (a run's track and wave ids are its own), and leaves the rates as they are
+    pooled_json = tmp_path / 'pooled.json'
+    result = wave('eval', 'waves', '--bag', str(out), '--input', str(ROOT / 'bags' / 'sea'), '--bag', str(out),
+                  '--input', str(ROOT / 'bags' / 'sea'), '--no-by-input', '--json', str(pooled_json), timeout=120)
+    assert result.returncode == 0, result.stderr[-2000:]
+    pooled = json.loads(pooled_json.read_text())
+    assert pooled['n_runs'] == 2 and len(pooled['runs']) == 2
+    for key in ('n_frames', 'n_truth_crests', 'n_detections'):
+        assert pooled[key] == 2 * m[key], key
+    assert pooled['tracks']['n_confirmed_tracks'] == 2 * tr['n_confirmed_tracks']
+    assert pooled['tracks']['n_tti_samples_all'] == 2 * tr['n_tti_samples_all']
+    assert pooled['id_switches'] == 2 * m['id_switches']
+    assert pooled['precision'] == m['precision'] and pooled['recall'] == m['recall']
+    assert pooled['tracks']['tti_abs_error_median_all_s'] == tr['tti_abs_error_median_all_s']
+    result = wave('eval', 'waves', '--bag', str(out), '--bag', str(out), '--input', str(ROOT / 'bags' / 'sea'),
+                  timeout=60)
+    assert result.returncode == 2 and 'one --input per --bag' in result.stderr
+    assert 'Traceback' not in result.stderr
+
 
 def test_bench_waves_times_the_sea_bag_frames(tmp_path):
     # the benchmark's numbers are reported, not asserted; what is checked is that it ran the

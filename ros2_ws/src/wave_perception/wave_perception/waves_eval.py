@@ -1,5 +1,6 @@
 """``./wave eval waves --bag OUT [--input SIM_BAG] [--json OUT.json]``: wave lines and tracks
-against simulator truth.
+against simulator truth. ``--bag`` and ``--input`` repeated pool several runs (one scene each)
+into one set of metrics.
 
 OUT is a graph output (``./wave run --bag SIM_BAG --out OUT``) holding ``/waves/lines``,
 ``/waves/tracks``, ``/horizon``, ``/stereo/disparity``, ``/stereo/confidence`` and the truth
@@ -632,6 +633,51 @@ def _detector_params(source: str):
 def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None = None,
              by_input: bool = True, camera_height: float | None = None) -> dict:
     """Metrics of one graph output bag (see the module docstring); JSON-ready dict."""
+    return evaluate_runs([(bag, input_bag)], params, by_input=by_input, camera_height=camera_height)
+
+
+@dataclass
+class _Pool:
+    """What the runs of one evaluation add up to."""
+
+    params: EvalParams
+    recorded: LineScores = None
+    shifted: LineScores = None
+    tracks: TrackScores = None
+    sources: dict = field(default_factory=dict)      # source -> LineScores of the offline detector
+    no_horizon: dict = field(default_factory=dict)   # source -> frames without a horizon
+    floor_frames: list = field(default_factory=list)  # truth waves of every scored track frame
+    runs: list = field(default_factory=list)          # per run: bag, camera, heights, duplicates
+
+    def __post_init__(self) -> None:
+        self.recorded, self.shifted = LineScores(self.params), LineScores(self.params)
+        self.tracks = TrackScores(self.params)
+
+
+def evaluate_runs(runs: Sequence[tuple[str, str | None]], params: EvalParams | None = None,
+                  by_input: bool = True, camera_height: float | None = None) -> dict:
+    """Metrics pooled over several graph output bags, each with its simulator input bag (or None);
+    JSON-ready dict with the keys of :func:`evaluate` and ``runs`` (per bag: its camera, camera
+    heights and repeated stamps).
+
+    Pooled means: line counts and range errors over all frames of all bags, TTI samples of all
+    bags in the same bins, the bootstrap resampling whole truth waves of all bags, id switches
+    summed (a bag's wave and track ids are its own).
+    """
+    params = params or EvalParams()
+    params.validate()
+    if not runs:
+        raise ValueError("no run to evaluate")
+    pool = _Pool(params)
+    for bag, input_bag in runs:
+        _score_run(pool, bag, input_bag, by_input, camera_height)
+        pool.tracks.next_scene()
+    return _pooled_metrics(pool)
+
+
+def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool,
+               camera_height: float | None) -> None:
+    """Score one graph output bag into the pool."""
     from sensor_msgs.msg import CameraInfo, Image
     from stereo_msgs.msg import DisparityImage
     from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, TruthWaveArray, WaveLineArray
@@ -641,8 +687,7 @@ def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None =
     from .stereo import StereoGeometry
     from .wave_lines import CameraModel, WaveLineDetector
 
-    params = params or EvalParams()
-    params.validate()
+    params = pool.params
     topics = bag_topics(open_bag(bag))
     for needed in ("/truth/waves", "/truth/horizon", "/waves/lines", "/waves/tracks"):
         if needed not in topics:
@@ -718,27 +763,27 @@ def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None =
         scores.add(segs, _crests(msg), ranges, sea if sea is not None else [math.nan] * len(segs))
 
     # the graph's own lines
-    recorded = LineScores(params)
+    recorded = pool.recorded
+    n_before = recorded.n_frames
     for stamp, msg in sorted(data["/waves/lines"].items()):
         if stamp not in truth:
             continue
         segs = [Segment(ln.u1, ln.v1, ln.u2, ln.v2) for ln in msg.lines]
         score_lines(recorded, stamp, segs, [ln.range for ln in msg.lines])
-    if recorded.n_frames == 0:
+    if recorded.n_frames == n_before:
         raise ValueError(f"{bag}: no /waves/lines message has a /truth/waves of the same stamp")
     # chance level: the same lines moved off their crests by twice the match distance, up and
     # down; where crests lie a few px apart (far away) these still match, and the scores there
     # say little about the detector
     shift = 2.0 * params.max_dist_px
-    shifted = LineScores(params)
+    shifted = pool.shifted
     for stamp, msg in sorted(data["/waves/lines"].items()):
         if stamp in truth:
             for dv in (-shift, shift):
                 segs = [Segment(ln.u1, ln.v1 + dv, ln.u2, ln.v2 + dv) for ln in msg.lines]
                 score_lines(shifted, stamp, segs, [math.nan] * len(segs))
-    chance = shifted.summary()
 
-    tracks = TrackScores(params)
+    tracks = pool.tracks
     for stamp, msg in sorted(data["/waves/tracks"].items()):
         if stamp not in truth:
             continue
@@ -749,10 +794,78 @@ def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None =
                for w in truth[stamp].waves]
         tracks.add(trk, wav)
 
-    line_sum = recorded.summary()
-    trk_sum = tracks.summary()
-    trk_sum["tti_cv_floor"] = cv_floor((truth[st].waves for st in sorted(data["/waves/tracks"])
-                                        if st in truth), half_width=params.tti_half_width_s)
+    pool.floor_frames.extend(truth[st].waves for st in sorted(data["/waves/tracks"]) if st in truth)
+    pool.runs.append({
+        "bag": str(bag), "input": None if input_bag is None else str(input_bag),
+        "camera": camera_source, "detector_camera_height_m": h_nominal, "duplicate_stamps": dups,
+        "camera_height_estimated_m": (float(np.nanmedian(list(heights.values())))
+                                      if heights and np.isfinite(list(heights.values())).any() else None)})
+
+    # the detector's inputs side by side, run here with the node's parameters
+    if want_inputs and disp_msgs:
+        conf_msgs = data.get("/stereo/confidence", {})
+        images = data.get("/stereo/left/image_raw", {})
+        horizons = sorted((s, m) for s, m in data.get("/horizon", {}).items() if m.valid)
+        hstamps = np.array([s for s, _ in horizons], np.int64)
+        max_age = float(yaml_values.get("horizon_max_age", 0.15)) * 1e9
+
+        def horizon_at(stamp: int):
+            if hstamps.size == 0:
+                return None
+            k = int(np.argmin(np.abs(hstamps - stamp)))
+            if abs(int(hstamps[k]) - stamp) > max_age:
+                return None
+            m = horizons[k][1]
+            return float(m.slope), float(m.intercept)
+
+        for source in SOURCES:
+            if source == "rgb" and not images:
+                continue
+            det = WaveLineDetector(_detector_params(source)[0])
+            sc = pool.sources.setdefault(source, LineScores(params))
+            n_no_horizon = 0
+            for stamp in sorted(disp_msgs):
+                if stamp not in truth or stamp not in conf_msgs:
+                    continue
+                if source == "rgb" and stamp not in images:
+                    continue
+                dmsg = disp_msgs[stamp]
+                disp = image_to_array(dmsg.image).astype(np.float32)
+                disp = np.where(disp >= dmsg.min_disparity, disp, np.nan).astype(np.float32)
+                conf = image_to_array(conf_msgs[stamp])
+                if source == "disparity":
+                    image, mask = disp, conf
+                elif source == "confidence":
+                    image, mask = conf, None
+                else:
+                    im = images[stamp]
+                    image, mask = to_gray(image_to_array(im), im.encoding), None
+                hz = horizon_at(stamp)
+                n_no_horizon += hz is None
+                res = det.detect(image, mask, camera=camera, horizon=hz, stamp_s=stamp / 1e9, disparity=disp)
+                segs = [Segment(ln.u1, ln.v1, ln.u2, ln.v2) for ln in res.lines]
+                score_lines(sc, stamp, segs, [ln.range for ln in res.lines])
+            pool.no_horizon[source] = pool.no_horizon.get(source, 0) + n_no_horizon
+
+
+def _pooled_metrics(pool: _Pool) -> dict:
+    """The JSON-ready metrics of everything scored into the pool."""
+    params = pool.params
+    line_sum = pool.recorded.summary()
+    chance = pool.shifted.summary()
+    trk_sum = pool.tracks.summary()
+    trk_sum["tti_cv_floor"] = cv_floor(pool.floor_frames, half_width=params.tti_half_width_s)
+    shift = 2.0 * params.max_dist_px
+
+    def same(key: str, differ):
+        values = {json.dumps(r[key]) for r in pool.runs}
+        return pool.runs[0][key] if len(values) == 1 else differ
+
+    dups: dict[str, int] = {}
+    for r in pool.runs:
+        for topic, n in r["duplicate_stamps"].items():
+            dups[topic] = dups.get(topic, 0) + n
+    estimated = [r["camera_height_estimated_m"] for r in pool.runs if r["camera_height_estimated_m"] is not None]
     out = {
         "precision": line_sum["precision"],
         "recall": line_sum["recall"],
@@ -777,63 +890,20 @@ def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None =
         "match": {"max_dist_px": params.max_dist_px, "max_angle_deg": params.max_angle_deg,
                   "min_overlap": params.min_overlap, "min_height_m": params.min_height_m,
                   "min_truth_length_px": params.min_truth_length_px},
-        "camera": camera_source,
-        "detector_camera_height_m": h_nominal,
+        "camera": same("camera", "differs between runs (see runs)"),
+        "detector_camera_height_m": same("detector_camera_height_m", None),
         "duplicate_stamps": dups,
-        "camera_height_estimated_m": (float(np.nanmedian(list(heights.values())))
-                                      if heights and np.isfinite(list(heights.values())).any() else None),
+        "camera_height_estimated_m": float(np.median(estimated)) if estimated else None,
+        "n_runs": len(pool.runs),
+        "runs": pool.runs,
     }
-
-    # the detector's inputs side by side, run here with the node's parameters
-    if want_inputs and disp_msgs:
-        conf_msgs = data.get("/stereo/confidence", {})
-        images = data.get("/stereo/left/image_raw", {})
-        horizons = sorted((s, m) for s, m in data.get("/horizon", {}).items() if m.valid)
-        hstamps = np.array([s for s, _ in horizons], np.int64)
-        max_age = float(yaml_values.get("horizon_max_age", 0.15)) * 1e9
-
-        def horizon_at(stamp: int):
-            if hstamps.size == 0:
-                return None
-            k = int(np.argmin(np.abs(hstamps - stamp)))
-            if abs(int(hstamps[k]) - stamp) > max_age:
-                return None
-            m = horizons[k][1]
-            return float(m.slope), float(m.intercept)
-
-        for source in SOURCES:
-            if source == "rgb" and not images:
-                continue
-            det = WaveLineDetector(_detector_params(source)[0])
-            sc = LineScores(params)
-            n_no_horizon = 0
-            for stamp in sorted(disp_msgs):
-                if stamp not in truth or stamp not in conf_msgs:
-                    continue
-                if source == "rgb" and stamp not in images:
-                    continue
-                dmsg = disp_msgs[stamp]
-                disp = image_to_array(dmsg.image).astype(np.float32)
-                disp = np.where(disp >= dmsg.min_disparity, disp, np.nan).astype(np.float32)
-                conf = image_to_array(conf_msgs[stamp])
-                if source == "disparity":
-                    image, mask = disp, conf
-                elif source == "confidence":
-                    image, mask = conf, None
-                else:
-                    im = images[stamp]
-                    image, mask = to_gray(image_to_array(im), im.encoding), None
-                hz = horizon_at(stamp)
-                n_no_horizon += hz is None
-                res = det.detect(image, mask, camera=camera, horizon=hz, stamp_s=stamp / 1e9, disparity=disp)
-                segs = [Segment(ln.u1, ln.v1, ln.u2, ln.v2) for ln in res.lines]
-                score_lines(sc, stamp, segs, [ln.range for ln in res.lines])
-            s = sc.summary()
-            out["by_input"][source] = {"precision": s["precision"], "recall": s["recall"],
-                                       "recall_hiding": s["recall_hiding"],
-                                       "range_rel_error_median": s["range_rel_error_median"],
-                                       "n_frames": s["n_frames"], "n_detections": s["n_detections"],
-                                       "n_frames_without_horizon": n_no_horizon}
+    for source, sc in pool.sources.items():
+        s = sc.summary()
+        out["by_input"][source] = {"precision": s["precision"], "recall": s["recall"],
+                                   "recall_hiding": s["recall_hiding"],
+                                   "range_rel_error_median": s["range_rel_error_median"],
+                                   "n_frames": s["n_frames"], "n_detections": s["n_detections"],
+                                   "n_frames_without_horizon": pool.no_horizon.get(source, 0)}
     return out
 
 
@@ -847,6 +917,8 @@ def _fmt(x, spec: str = ".3f") -> str:
 def print_table(out: dict) -> None:
     """Human-readable summary of :func:`evaluate`'s result."""
     ln = out["lines"]
+    if out.get("n_runs", 1) > 1:
+        print(f"pooled over {out['n_runs']} runs: " + ", ".join(Path(r["bag"]).name for r in out["runs"]))
     print(f"wave lines (truth crests within {out['max_range_m']:g} m; match <= {out['match']['max_dist_px']:g} px, "
           f"<= {out['match']['max_angle_deg']:g} deg, overlap >= {out['match']['min_overlap']:g})")
     print(f"  {'input':<22}{'precision':>10}{'recall':>8}{'rec.hide':>9}{'range err':>10}{'detections':>11}")
@@ -904,8 +976,11 @@ def main(argv: list[str]) -> int:
     """``wave eval waves``: see the module docstring."""
     parser = argparse.ArgumentParser(prog="wave eval waves", description="Wave lines and tracks of a graph "
                                      "output bag against the simulator truth it recorded.")
-    parser.add_argument("--bag", required=True, help="graph output (./wave run --out)")
-    parser.add_argument("--input", help="the simulator bag that was replayed (left images, camera_info)")
+    parser.add_argument("--bag", required=True, action="append",
+                        help="graph output (./wave run --out); repeat to pool several runs")
+    parser.add_argument("--input", action="append",
+                        help="the simulator bag that was replayed (left images, camera_info); with several "
+                             "--bag, one --input per --bag, in the same order")
     parser.add_argument("--json", type=Path, help="write the metrics as JSON")
     parser.add_argument("--max-range", type=float, default=EvalParams.max_range_m,
                         help="m, effective range: truth crests beyond it are not scored (default 20)")
@@ -919,7 +994,11 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     params = EvalParams(max_dist_px=args.max_dist, max_angle_deg=args.max_angle, max_range_m=args.max_range,
                         min_height_m=args.min_height)
-    out = evaluate(args.bag, args.input, params, by_input=not args.no_by_input, camera_height=args.camera_height)
+    inputs = args.input or [None] * len(args.bag)
+    if len(inputs) != len(args.bag):
+        raise ValueError(f"{len(args.bag)} --bag but {len(inputs)} --input: give one --input per --bag, or none")
+    out = evaluate_runs(list(zip(args.bag, inputs)), params, by_input=not args.no_by_input,
+                        camera_height=args.camera_height)
     print_table(out)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

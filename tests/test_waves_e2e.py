@@ -75,7 +75,7 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     # (a run's track and wave ids are its own), and leaves the rates as they are
     pooled_json = tmp_path / 'pooled.json'
     result = wave('eval', 'waves', '--bag', str(out), '--input', str(ROOT / 'bags' / 'sea'), '--bag', str(out),
-                  '--input', str(ROOT / 'bags' / 'sea'), '--no-by-input', '--json', str(pooled_json), timeout=120)
+                  '--input', str(ROOT / 'bags' / 'sea'), '--json', str(pooled_json), timeout=180)
     assert result.returncode == 0, result.stderr[-2000:]
     pooled = json.loads(pooled_json.read_text())
     assert pooled['n_runs'] == 2 and len(pooled['runs']) == 2
@@ -86,6 +86,12 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     assert pooled['id_switches'] == 2 * m['id_switches']
     assert pooled['precision'] == m['precision'] and pooled['recall'] == m['recall']
     assert pooled['tracks']['tti_abs_error_median_all_s'] == tr['tti_abs_error_median_all_s']
+    for k in m['n_tti_waves']:   # the same wave id in two runs is two waves
+        assert pooled['n_tti_waves'][k] == 2 * m['n_tti_waves'][k], k
+        assert pooled['tracks']['tti_cv_floor'][k]['n'] == 2 * tr['tti_cv_floor'][k]['n'], k
+    for source in ('disparity', 'rgb'):
+        assert pooled['by_input'][source]['n_frames'] == 2 * by[source]['n_frames'], source
+        assert pooled['by_input'][source]['precision'] == by[source]['precision'], source
     result = wave('eval', 'waves', '--bag', str(out), '--bag', str(out), '--input', str(ROOT / 'bags' / 'sea'),
                   timeout=60)
     assert result.returncode == 2 and 'one --input per --bag' in result.stderr

@@ -31,10 +31,11 @@ from wave_perception.bagio import BagError, bag_topics, open_bag
 from wave_perception.rosutil import INPUT_QUEUE_DEPTH, INPUT_RELIABLE
 
 _PR_SET_PDEATHSIG = 1
-#: the nodes' input queues in a replay: at least this deep, and as deep as the bag's busiest topic
-#: (the whole bag can wait in a queue) up to REPLAY_INPUT_QUEUE_MAX
+#: the queues of a replay: at least this deep, and as deep as the bag's longest image topic (the
+#: whole bag can wait in a queue) up to REPLAY_INPUT_QUEUE_MAX (60 s at 10 Hz; the player holds
+#: that many frames per image topic)
 REPLAY_INPUT_QUEUE_DEPTH = 100
-REPLAY_INPUT_QUEUE_MAX = 1000
+REPLAY_INPUT_QUEUE_MAX = 600
 #: s a frame waits for its horizon in a replay (wave_lines' horizon_wait)
 REPLAY_HORIZON_WAIT_S = 5.0
 #: the graph's nodes and the recorder together below this many cores: idle (timers and discovery only)
@@ -213,8 +214,8 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
 
     lossless = input_queue_depth is not None
     if lossless:
-        busiest = max((t.count for t in topics_info.values()), default=0)
-        input_queue_depth = max(int(input_queue_depth), min(busiest, REPLAY_INPUT_QUEUE_MAX))
+        frames = max((t.count for t in topics_info.values() if t.msgtype == 'sensor_msgs/msg/Image'), default=0)
+        input_queue_depth = max(int(input_queue_depth), min(frames, REPLAY_INPUT_QUEUE_MAX))
         # and frames wait for their horizon as long as a backlog may hold it back
         node_parameters = {INPUT_QUEUE_DEPTH: int(input_queue_depth), INPUT_RELIABLE: True,
                            'horizon_wait': REPLAY_HORIZON_WAIT_S,
@@ -228,7 +229,8 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
                                               if t not in SMALL_TRUTH_TOPICS and t not in keep_inputs)
     recorder = ManagedProcess('bag_recorder', [
         python, '-m', 'wave_perception.recorder_node', '--ros-args',
-        '-p', f'output:={output}', '-p', f'exclude:={yaml_list(exclude + ["/clock"])}'], log_dir=log_dir)
+        '-p', f'output:={output}', '-p', f'exclude:={yaml_list(exclude + ["/clock"])}',
+        '-p', f'depth:={max(100, int(input_queue_depth or 0))}'], log_dir=log_dir)
     outputs = sorted({t for spec in graph for t in spec.outputs})
     player = ManagedProcess('bag_player', [
         python, '-m', 'wave_perception.player_node', '--ros-args', '-p', f'bag:={bag}',
@@ -309,9 +311,18 @@ def busy_seconds(pid: int) -> float:
         try:
             run_ns, wait_ns = (int(x) for x in (task / 'schedstat').read_text().split()[:2])
         except (OSError, ValueError):
-            continue
+            return cpu_seconds(pid)   # a kernel without schedstats: CPU time alone
         total_ns += run_ns + wait_ns
     return total_ns / 1e9
+
+
+def cpu_seconds(pid: int) -> float:
+    """User + system CPU time of a process so far, s (0 if it is gone)."""
+    try:
+        fields = Path(f'/proc/{pid}/stat').read_text().rsplit(')', 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf('SC_CLK_TCK')
+    except (OSError, IndexError, ValueError):
+        return 0.0
 
 
 def drain_until_idle(nodes: Sequence[ManagedProcess], min_s: float, max_s: float, stopping: dict,

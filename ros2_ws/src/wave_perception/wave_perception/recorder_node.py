@@ -36,10 +36,15 @@ class BagRecorderNode(Node):
         d('exclude', [''], ParameterDescriptor(description='Topics not to record when recording every topic'))
         d('discovery_period', 0.1, ParameterDescriptor(description='Seconds between graph polls for new topics'))
         d('max_duration', 0.0, ParameterDescriptor(description='Stop recording after this many seconds (0 = never)'))
+        d('depth', 100, ParameterDescriptor(description='Messages queued per topic while the writer is busy (a '
+                                                      'lossless replay sets its queue depth)'))
         p = self.get_parameter
         output = p('output').value
         if not output:
             raise BagError('parameter output is empty: give the bag to create')
+        self.depth = p('depth').value
+        if not isinstance(self.depth, int) or self.depth < 1:
+            raise BagError(f'depth must be an integer >= 1, got {self.depth!r}')
         self.writer = BagWriter(output)
         wanted = [t for t in p('topics').value if t]
         excluded = set(ALWAYS_EXCLUDED) | {t for t in p('exclude').value if t}
@@ -54,7 +59,7 @@ class BagRecorderNode(Node):
         self.writer.add_topic(topic, msgtype, [qos_to_bag(q) for q in offered])
         self.subscriptions_by_topic[topic] = self.create_subscription(
             msg_class, topic, lambda data, t=topic: self._on_message(t, data),
-            subscription_qos_for(offered), raw=True)
+            subscription_qos_for(offered, depth=self.depth), raw=True)
 
     def _stop(self) -> None:
         self.get_logger().info('max_duration reached, stopping')

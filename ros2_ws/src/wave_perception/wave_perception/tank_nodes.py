@@ -23,13 +23,12 @@ import numpy as np
 from geometry_msgs.msg import Point
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
-from rclpy.qos import QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 from wave_stereo_msgs.msg import MarkerArray, MarkerObservation, SeaState
 
 from wave_perception.image_msgs import image_to_array
-from wave_perception.rosutil import InputDrops, run_node, sensor_input_qos, stamp_ns, time_from_ns
+from wave_perception.rosutil import InputDrops, run_node, sensor_input_qos, stage_qos, stamp_ns, time_from_ns
 from wave_perception.seastate import analyse_series
 from wave_perception.stamp_sync import StampSynchronizer
 from wave_perception.tank_markers import HSVThresholds, MarkerTracker, TrackerParams
@@ -101,7 +100,7 @@ class TankMarkersNode(Node):
         self.create_subscription(Image, 'tank/right/image_raw', lambda m: self._on_image('right', m), sensor)
         self.create_subscription(CameraInfo, 'tank/right/camera_info', self._on_info, sensor)
         self.pub = self.create_publisher(MarkerArray, 'tank/markers',
-                                         QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+                                         stage_qos(self, 50))
 
     def _params(self, small: bool) -> TrackerParams:
         """The tracker's parameters: small-marker or full-size defaults, with the overrides."""
@@ -198,9 +197,9 @@ class TankSeaStateNode(Node):
         self.series: dict[str, deque] = {}
         self.last_stamp = 0
         self.create_subscription(MarkerArray, 'tank/markers', self._on_markers,
-                                 QoSProfile(depth=50, reliability=ReliabilityPolicy.RELIABLE))
+                                 stage_qos(self, 50))
         self.pub = self.create_publisher(SeaState, 'tank/sea_state',
-                                         QoSProfile(depth=20, reliability=ReliabilityPolicy.RELIABLE))
+                                         stage_qos(self, 20))
         self.create_timer(self.period, self._publish)
         self._said_short: set[str] = set()
 

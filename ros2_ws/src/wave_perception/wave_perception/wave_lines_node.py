@@ -28,7 +28,7 @@ from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, WaveLine, WaveLi
 from wave_perception import jit
 from wave_perception.image_msgs import image_to_array, to_gray
 from wave_perception.motion_reference import MotionReference
-from wave_perception.rosutil import (INPUT_QUEUE_DEPTH, InputDrops, declare_parameters_from, run_node,
+from wave_perception.rosutil import (InputDrops, declare_parameters_from, input_queue_depth, run_node,
                                      sensor_input_qos, stage_qos, stamp_ns)
 from wave_perception.stamp_sync import StampSynchronizer
 from wave_perception.stereo import StereoGeometry
@@ -74,7 +74,10 @@ class WaveLinesNode(Node):
             d('camera_imu_roll_offset', 0.0, 'rad, camera body roll in the IMU body'),
             d('camera_imu_pitch_offset', math.radians(8.0),
               'rad, camera body pitch in the IMU body (positive = camera looks down)'),
-            int(d('camera_imu_time_offset', 0.0, 's, IMU clock minus camera clock') * 1e9))
+            int(d('camera_imu_time_offset', 0.0, 's, IMU clock minus camera clock') * 1e9),
+            # as many horizons as frames can wait behind a backlog, IMU samples for ten times that
+            horizons=input_queue_depth(self) + MAX_WAITING_FRAMES,
+            imu_samples=10 * (input_queue_depth(self) + MAX_WAITING_FRAMES))
         self.horizon_wait = d('horizon_wait', 0.2, 's (wall clock), longest a frame waits for its horizon '
                                                   'before it falls back to the IMU; a bag replay sets more')
         if not self.horizon_wait >= 0:
@@ -96,7 +99,7 @@ class WaveLinesNode(Node):
         self.infos: dict[str, CameraInfo | None] = {'left': None, 'right': None}
         sensor = sensor_input_qos(self)
         # left images for source 'rgb', kept as long as a disparity frame can lag behind them
-        self.images: deque[Image] = deque(maxlen=self.get_parameter(INPUT_QUEUE_DEPTH).value + MAX_WAITING_FRAMES)
+        self.images: deque[Image] = deque(maxlen=input_queue_depth(self) + MAX_WAITING_FRAMES)
         self.last_stamp = -1
         self._said_reference: str | None = None
         reliable = stage_qos(self, 10)

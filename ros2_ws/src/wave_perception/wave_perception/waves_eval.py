@@ -72,6 +72,14 @@ Definitions (images: rectified left image, px, u right, v down):
 * By input: WaveLineDetector (parameters of the package's config/wave_lines.yaml) run here on
   the recorded /stereo/disparity (+ confidence mask), /stereo/confidence and the grey left image,
   with the recorded /horizon of the same stamp, each scored as above.
+* Pooling (``--bag``/``--input`` repeated, :func:`evaluate_runs`): every count above is summed
+  over the runs' frames and every TTI sample goes into the same bins; a run's truth wave and
+  track ids are its own (id switches are summed, the bootstrap resamples the waves of all runs,
+  a wave of one run being another wave than the same id in the next).  ``runs`` gives each run's
+  camera, detector camera height, estimated camera height and repeated stamps; at the top level
+  ``camera`` and ``detector_camera_height_m`` are a run's value if all runs agree ("differs
+  between runs" and null otherwise), ``camera_height_estimated_m`` is the median over all frames.
+  ``by_input`` pools the runs that recorded the detector's inputs.
 """
 from __future__ import annotations
 
@@ -647,6 +655,7 @@ class _Pool:
     sources: dict = field(default_factory=dict)      # source -> LineScores of the offline detector
     no_horizon: dict = field(default_factory=dict)   # source -> frames without a horizon
     floor_frames: list = field(default_factory=list)  # truth waves of every scored track frame
+    heights: list = field(default_factory=list)       # m, camera height estimated in every frame
     runs: list = field(default_factory=list)          # per run: bag, camera, heights, duplicates
 
     def __post_init__(self) -> None:
@@ -795,6 +804,7 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool,
         tracks.add(trk, wav)
 
     pool.floor_frames.extend(truth[st].waves for st in sorted(data["/waves/tracks"]) if st in truth)
+    pool.heights.extend(h for h in heights.values() if math.isfinite(h))
     pool.runs.append({
         "bag": str(bag), "input": None if input_bag is None else str(input_bag),
         "camera": camera_source, "detector_camera_height_m": h_nominal, "duplicate_stamps": dups,
@@ -865,7 +875,6 @@ def _pooled_metrics(pool: _Pool) -> dict:
     for r in pool.runs:
         for topic, n in r["duplicate_stamps"].items():
             dups[topic] = dups.get(topic, 0) + n
-    estimated = [r["camera_height_estimated_m"] for r in pool.runs if r["camera_height_estimated_m"] is not None]
     out = {
         "precision": line_sum["precision"],
         "recall": line_sum["recall"],
@@ -893,7 +902,7 @@ def _pooled_metrics(pool: _Pool) -> dict:
         "camera": same("camera", "differs between runs (see runs)"),
         "detector_camera_height_m": same("detector_camera_height_m", None),
         "duplicate_stamps": dups,
-        "camera_height_estimated_m": float(np.median(estimated)) if estimated else None,
+        "camera_height_estimated_m": float(np.median(pool.heights)) if pool.heights else None,
         "n_runs": len(pool.runs),
         "runs": pool.runs,
     }

@@ -2,10 +2,11 @@
 
 In a pip environment there is no ``ros2 launch``, so this runner starts every node of
 ``config/graph.yaml`` as its own process (the same executables and parameter files the
-launch file uses on a full ROS install), then the recorder, then the player. The nodes'
-sensor inputs get deep queues (``input_queue_depth``), so that a node which falls behind on a
-loaded machine works through its backlog instead of dropping frames (``--realtime`` keeps the
-live queues). When the bag has been played it waits at least ``--drain`` seconds and then
+launch file uses on a full ROS install), then the recorder, then the player. The replay is
+lossless: the player publishes every topic reliable, and the nodes' inputs and node-to-node
+topics are reliable with deep queues (``input_queue_depth``), so that a node which falls behind
+on a loaded machine works through its backlog instead of dropping frames (``--realtime`` keeps
+the live QoS). When the bag has been played it waits at least ``--drain`` seconds and then
 until the nodes are idle, stops everything with SIGINT (SIGKILL after a grace period) and
 prints what was recorded. A node that dies is
 restarted up to ``restart_limit`` times, with a log line each time. Children die with the
@@ -196,7 +197,7 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
     monitor: called as monitor(elapsed_s, {node name: pid}) about every 50 ms while playing.
     input_queue_depth: a lossless replay (see rosutil.sensor_input_qos and stage_qos): the player
         publishes every topic reliable, and the nodes' inputs and node-to-node topics are reliable
-        with a queue this deep or as deep as the bag's busiest topic (at most
+        with a queue this deep or as deep as the bag's longest image topic (at most
         REPLAY_INPUT_QUEUE_MAX), so that a node that falls behind catches up instead of losing
         frames. None keeps the live QoS (best effort, keep last 5: a busy node drops the older
         frames, as on the boat).
@@ -302,7 +303,7 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
 def busy_seconds(pid: int) -> float:
     """Time a process has spent running or waiting to run, s, summed over its threads (0 if it
     is gone): a node starved of CPU on a loaded machine still counts as busy."""
-    total_ns = 0
+    total_ns, read = 0, 0
     try:
         tasks = list(Path(f'/proc/{pid}/task').iterdir())
     except OSError:
@@ -311,8 +312,11 @@ def busy_seconds(pid: int) -> float:
         try:
             run_ns, wait_ns = (int(x) for x in (task / 'schedstat').read_text().split()[:2])
         except (OSError, ValueError):
-            return cpu_seconds(pid)   # a kernel without schedstats: CPU time alone
+            continue   # a thread that just ended
         total_ns += run_ns + wait_ns
+        read += 1
+    if not read and Path(f'/proc/{pid}').exists():
+        return cpu_seconds(pid)   # a kernel without schedstats: CPU time alone
     return total_ns / 1e9
 
 

@@ -5,6 +5,7 @@ import numpy as np
 import pytest
 import rclpy
 from builtin_interfaces.msg import Time
+from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
 from wave_perception.disparity_node import DisparityNode
@@ -106,6 +107,36 @@ def test_a_pair_before_its_camera_info_waits_for_it(ros):
     node._on_info('right', infos[1])
     assert len(cap.disparity) == 1 and cap.disparity[0].header == _header(0)
     assert node.drops.total == 0
+    node.destroy_node()
+
+
+@pytest.mark.parametrize('depth, expected', [(None, 5), (100, 20)])
+def test_one_camera_stalling_is_waited_for_as_deep_as_the_input_queue(ros, depth, expected):
+    # a replay's reliable reader can hold one camera back for seconds (a repaired sample) while
+    # the other flows on: the unpaired images wait as deep as the input queue; live (5) the
+    # older ones are dropped, and counted
+    params = [] if depth is None else [Parameter('input_queue_depth', value=depth)]
+    node = DisparityNode(parameter_overrides=params)
+    cap = Capture(node)
+    for side, info in zip(('left', 'right'), _infos()):
+        node._on_info(side, info)
+    left, right = _pair(8)
+
+    def at_10hz(i: int) -> Header:
+        return Header(stamp=Time(sec=100 + i // 10, nanosec=(i % 10) * 100_000_000), frame_id='stereo_left_optical')
+
+    for i in range(20):
+        node._on_image('left', array_to_image(left, 'rgb8', at_10hz(i)))
+    for i in range(20):
+        node._on_image('right', array_to_image(right, 'rgb8', at_10hz(i)))
+    assert len(cap.disparity) == expected
+    stamps = [(m.header.stamp.sec, m.header.stamp.nanosec) for m in cap.disparity]
+    assert stamps == sorted(stamps)
+    if expected < 20:
+        assert node.drops.total >= 20 - expected
+        assert any('without its partner' in reason for _, reason in node.drops.counts)
+    else:
+        assert node.drops.total == 0
     node.destroy_node()
 
 

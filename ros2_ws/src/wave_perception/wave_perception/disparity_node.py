@@ -20,9 +20,8 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 from stereo_msgs.msg import DisparityImage
 
 from wave_perception.image_msgs import array_to_image, image_to_array
-from wave_perception.rosutil import (InputDrops, declare_parameters_from, run_node, sensor_input_qos, stage_qos,
-                                     stamp_ns)
-from wave_perception.stamp_sync import StampSynchronizer
+from wave_perception.rosutil import (InputDrops, add_to_pair, declare_parameters_from, input_synchronizer,
+                                     run_node, sensor_input_qos, stage_qos, stamp_ns)
 from wave_perception.stereo import CameraModel, StereoMatcher, StereoParams, disparity_to_points
 
 #: descriptions of the StereoParams fields that carry no comment of their own
@@ -57,9 +56,9 @@ class DisparityNode(Node):
             return self.declare_parameter(name, default, ParameterDescriptor(description=text)).value
 
         tolerance = d('sync_tolerance', 0.0, 's, largest left/right stamp difference paired (0 = exact)')
-        queue = d('sync_queue_size', 5, 'unpaired images kept per camera')
+        queue = d('sync_queue_size', 5, 'unpaired images kept per camera (a replay keeps input_queue_depth)')
         self.publish_points = d('publish_points', False, 'also publish stereo/points (PointCloud2)')
-        self.sync = StampSynchronizer(tolerance_ns=int(tolerance * 1e9), queue_size=queue)
+        self.sync = input_synchronizer(self, int(tolerance * 1e9), queue)
         self.drops = InputDrops(self)
         self.infos: dict[str, CameraInfo | None] = {'left': None, 'right': None}
         self._matcher: StereoMatcher | None = None
@@ -89,7 +88,7 @@ class DisparityNode(Node):
 
     def _on_image(self, side: str, msg: Image) -> None:
         stamp = stamp_ns(msg.header.stamp)
-        pair = self.sync.add_left(stamp, msg) if side == 'left' else self.sync.add_right(stamp, msg)
+        pair = add_to_pair(self.sync, self.drops, 'stereo/left/image_raw', side, stamp, msg)
         if pair is None:
             return
         if None in self.infos.values():

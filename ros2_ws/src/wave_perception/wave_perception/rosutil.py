@@ -31,6 +31,8 @@ from rosbags.interfaces import (
     QosTime,
 )
 
+from wave_perception.stamp_sync import StampSynchronizer
+
 
 def stamp_ns(stamp) -> int:
     """A builtin_interfaces/Time (e.g. ``header.stamp``) as integer nanoseconds."""
@@ -175,6 +177,26 @@ def input_queue_depth(node: Node) -> int:
     if not isinstance(depth, int) or depth < 1:
         raise ValueError(f'{INPUT_QUEUE_DEPTH} must be an integer >= 1, got {depth!r}')
     return depth
+
+
+def input_synchronizer(node: Node, tolerance_ns: int = 0, live_queue: int = 5) -> StampSynchronizer:
+    """A left/right StampSynchronizer that holds as many unmatched items as the node's input
+    queue (and their stamps for 0.1 s each, at least 1 s): in a replay one input can stall for
+    seconds while a reliable reader waits for a repaired sample, and the other must wait with it."""
+    depth = input_queue_depth(node)
+    return StampSynchronizer(tolerance_ns=int(tolerance_ns), queue_size=max(int(live_queue), depth),
+                             timeout_ns=max(1_000_000_000, depth * 100_000_000, int(tolerance_ns)))
+
+
+def add_to_pair(sync: StampSynchronizer, drops: InputDrops, topic: str, side: str, stamp: int, item):
+    """``sync.add_left``/``add_right``; an item the synchronizer dropped on the way (its queue
+    overflowed, or it waited longer than the timeout for its partner) is counted on ``topic``."""
+    before = sync.stats.dropped
+    pair = sync.add_left(stamp, item) if side == 'left' else sync.add_right(stamp, item)
+    lost = sync.stats.dropped - before
+    for _ in range(lost):
+        drops.drop(topic, 'left or right image without its partner (queue overflow or timeout)')
+    return pair
 
 
 def stage_qos(node: Node, live_depth: int) -> QoSProfile:

@@ -28,9 +28,9 @@ from std_msgs.msg import Header
 from wave_stereo_msgs.msg import MarkerArray, MarkerObservation, SeaState
 
 from wave_perception.image_msgs import image_to_array
-from wave_perception.rosutil import InputDrops, run_node, sensor_input_qos, stage_qos, stamp_ns, time_from_ns
+from wave_perception.rosutil import (InputDrops, add_to_pair, input_synchronizer, run_node, sensor_input_qos,
+                                     stage_qos, stamp_ns, time_from_ns)
 from wave_perception.seastate import analyse_series
-from wave_perception.stamp_sync import StampSynchronizer
 from wave_perception.tank_markers import HSVThresholds, MarkerTracker, TrackerParams
 
 
@@ -92,7 +92,7 @@ class TankMarkersNode(Node):
         self.info: CameraInfo | None = None
         # the first pair often arrives before the camera_info: it waits for it instead of being lost
         self._waiting_for_info: tuple[Image, Image] | None = None
-        self.sync = StampSynchronizer(tolerance_ns=0, queue_size=5)
+        self.sync = input_synchronizer(self)
         self.drops = InputDrops(self)
         self.frames = 0
         sensor = sensor_input_qos(self)
@@ -122,7 +122,7 @@ class TankMarkersNode(Node):
 
     def _on_image(self, side: str, msg: Image) -> None:
         stamp = stamp_ns(msg.header.stamp)
-        pair = self.sync.add_left(stamp, msg) if side == 'left' else self.sync.add_right(stamp, msg)
+        pair = add_to_pair(self.sync, self.drops, 'tank/left/image_raw', side, stamp, msg)
         if pair is None:
             return
         if self.info is None:

@@ -28,9 +28,8 @@ from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, WaveLine, WaveLi
 from wave_perception import jit
 from wave_perception.image_msgs import image_to_array, to_gray
 from wave_perception.motion_reference import MotionReference
-from wave_perception.rosutil import (InputDrops, declare_parameters_from, input_queue_depth, run_node,
-                                     sensor_input_qos, stage_qos, stamp_ns)
-from wave_perception.stamp_sync import StampSynchronizer
+from wave_perception.rosutil import (InputDrops, add_to_pair, declare_parameters_from, input_queue_depth,
+                                     input_synchronizer, run_node, sensor_input_qos, stage_qos, stamp_ns)
 from wave_perception.stereo import StereoGeometry
 from wave_perception.wave_lines import CameraModel, WaveLineDetector, WaveLineParams, warm_up
 
@@ -95,7 +94,7 @@ class WaveLinesNode(Node):
             note = ' (compiled; cached for the next start)'
         self.get_logger().info(f'wave-line kernels ready in {warm_s:.1f} s{note}')
         self.drops = InputDrops(self)
-        self.sync = StampSynchronizer(tolerance_ns=0, queue_size=5)
+        self.sync = input_synchronizer(self)
         self.infos: dict[str, CameraInfo | None] = {'left': None, 'right': None}
         sensor = sensor_input_qos(self)
         # left images for source 'rgb', kept as long as a disparity frame can lag behind them
@@ -163,7 +162,7 @@ class WaveLinesNode(Node):
         if self.params.source == 'rgb':
             self._submit(msg, None)
             return
-        pair = self.sync.add_left(stamp, msg) if side == 'left' else self.sync.add_right(stamp, msg)
+        pair = add_to_pair(self.sync, self.drops, 'stereo/disparity', side, stamp, msg)
         if pair is not None:
             self._submit(pair.left, pair.right)
 

@@ -53,6 +53,7 @@ class HorizonNode(Node):
             raise ValueError(f'camera_info_wait must be >= 0 s, got {self.camera_info_wait}')
         self._waiting: deque[Image] = deque(maxlen=5)
         self._first_image_s: float | None = None
+        self._uncalibrated = False
         sensor = sensor_input_qos(self)
         self.create_subscription(Image, 'stereo/left/image_raw', self._on_image, sensor)
         self.create_subscription(CameraInfo, 'stereo/left/camera_info', self._on_info, sensor)
@@ -64,6 +65,9 @@ class HorizonNode(Node):
             msg.k[0], msg.k[4], msg.k[2], msg.k[5])
         if not (fx > 0 and fy > 0):
             self.drops.drop('stereo/left/camera_info', 'uncalibrated camera_info (fx or fy is 0)')
+            self._uncalibrated = True   # a camera_info came, but no intrinsics will: stop waiting
+            while self._waiting:
+                self._detect(self._waiting.popleft())
             return
         if self._intrinsics != (fx, fy, cx, cy):
             self._intrinsics = (fx, fy, cx, cy)
@@ -72,7 +76,7 @@ class HorizonNode(Node):
             self._detect(self._waiting.popleft())
 
     def _on_image(self, msg: Image) -> None:
-        if self._intrinsics is None:
+        if self._intrinsics is None and not self._uncalibrated:
             now = time.monotonic()
             self._first_image_s = self._first_image_s if self._first_image_s is not None else now
             if now - self._first_image_s < self.camera_info_wait:

@@ -120,6 +120,19 @@ def test_images_before_the_camera_info_wait_for_it(ros):
     node.destroy_node()
 
 
+def test_an_uncalibrated_camera_info_ends_the_wait(ros):
+    node = HorizonNode()
+    got = _capture(node)
+    img = np.full((288, 384), 128, np.uint8)
+    node._on_image(array_to_image(img, 'mono8', Header(stamp=Time(sec=1))))
+    assert got == []
+    node._on_info(CameraInfo(width=384, height=288))   # all zeros: uncalibrated
+    assert len(got) == 1
+    node._on_image(array_to_image(img, 'mono8', Header(stamp=Time(sec=2))))
+    assert len(got) == 2 and node.drops.total == 1   # the uncalibrated camera_info
+    node.destroy_node()
+
+
 def test_no_horizon_and_bad_images(ros):
     node = _without_camera_info()
     got = _capture(node)

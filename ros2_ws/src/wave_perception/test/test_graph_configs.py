@@ -59,6 +59,24 @@ def test_graph_nodes_exist_and_override_declared_parameters(path, declared):
         assert not unknown, f'{path.name}: {spec.name} does not declare {sorted(unknown)}'
 
 
+@pytest.mark.parametrize('path', GRAPHS, ids=lambda p: p.name)
+def test_the_replay_parameters_reach_the_nodes_that_need_them(path, declared):
+    # rclpy ignores an override nobody declares: a misspelt replay parameter would silently leave
+    # the replay lossy
+    from wave_perception.graph_runner import replay_parameters
+
+    specs = load_graph(path)
+    params = replay_parameters(specs, 100)
+    for key in params:
+        assert any(key in declared[spec.executable] for spec in specs), key
+    for exe in ('disparity', 'horizon', 'wave_lines', 'wave_tracker', 'tank_markers', 'tank_sea_state'):
+        assert 'input_queue_depth' in declared[exe], exe
+    for exe in ('disparity', 'horizon', 'wave_lines', 'tank_markers'):   # the nodes with sensor inputs
+        assert 'input_reliable' in declared[exe], exe
+    assert {'horizon_wait', 'expect_horizon'} <= declared['wave_lines']
+    assert params['expect_horizon'] is True
+
+
 def test_wave_lines_takes_its_two_number_parameters_as_double_arrays():
     # a graph YAML sets the disparity band as a list: the node hands the detector a tuple of floats
     from rclpy.parameter import Parameter

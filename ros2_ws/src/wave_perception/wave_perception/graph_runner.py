@@ -217,11 +217,7 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
     if lossless:
         frames = max((t.count for t in topics_info.values() if t.msgtype == 'sensor_msgs/msg/Image'), default=0)
         input_queue_depth = max(int(input_queue_depth), min(frames, REPLAY_INPUT_QUEUE_MAX))
-        # and frames wait for their horizon as long as a backlog may hold it back
-        node_parameters = {INPUT_QUEUE_DEPTH: int(input_queue_depth), INPUT_RELIABLE: True,
-                           'horizon_wait': REPLAY_HORIZON_WAIT_S,
-                           'expect_horizon': any('/horizon' in spec.outputs for spec in graph),
-                           **(node_parameters or {})}
+        node_parameters = {**replay_parameters(graph, int(input_queue_depth)), **(node_parameters or {})}
     nodes = [ManagedProcess(spec.name, [str(package_executable(spec.package, spec.executable)),
                                         *ros_args(spec, node_parameters)],
                             restart_limit=restart_limit, log_dir=log_dir) for spec in graph]
@@ -298,6 +294,14 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
         except BagError:
             counts = {}
     return RunResult(output, counts, player_code or 0, {n.name: n.restarts for n in nodes})
+
+
+def replay_parameters(graph: Sequence[NodeSpec], depth: int) -> dict[str, object]:
+    """The parameters a lossless replay gives every node of ``graph`` (nodes that do not declare
+    one ignore it): reliable inputs ``depth`` deep, and frames that wait for their horizon as
+    long as a backlog may hold it back."""
+    return {INPUT_QUEUE_DEPTH: int(depth), INPUT_RELIABLE: True, 'horizon_wait': REPLAY_HORIZON_WAIT_S,
+            'expect_horizon': any('/horizon' in spec.outputs for spec in graph)}
 
 
 def busy_seconds(pid: int) -> float:

@@ -35,7 +35,8 @@ def _connect(port: int, deadline: float) -> websocket.WebSocket:
 def test_foxglove_channels_advertised_and_messages_arrive(tmp_path):
     port = _free_tcp_port()
     # rate 0.25 (12 s of replay): at 0.5, as the first test of a fresh clone (cold start), once no
-    # /imu/data message reached the client before the bag ended (the other topics did)
+    # /imu/data message reached the client before the bag ended (the other topics did); the SDK's
+    # refused subscriptions (see below), found later, may have been the cause
     run = subprocess.Popen([str(ROOT / 'wave'), 'run', '--bag', str(ROOT / 'bags' / 'sea'), '--out',
                             str(tmp_path / 'out'), '--foxglove', str(port), '--rate', '0.25'],
                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)

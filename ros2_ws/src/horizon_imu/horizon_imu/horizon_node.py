@@ -11,7 +11,6 @@ from __future__ import annotations
 import dataclasses
 import sys
 import time
-from collections import deque
 
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
@@ -20,7 +19,8 @@ from wave_stereo_msgs.msg import HorizonLine
 
 from horizon_imu.horizon import HorizonDetector, HorizonParams
 from wave_perception.image_msgs import image_to_array, to_gray
-from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, sensor_input_qos, stage_qos
+from wave_perception.rosutil import (AwaitingInfo, InputDrops, declare_parameters_from, run_node, sensor_input_qos,
+                                     stage_qos)
 
 #: fields of HorizonParams that come from CameraInfo, not from parameters
 _INTRINSICS = ('fx', 'fy', 'cx', 'cy')
@@ -51,7 +51,7 @@ class HorizonNode(Node):
                         'field of view is used')).value
         if not self.camera_info_wait >= 0:
             raise ValueError(f'camera_info_wait must be >= 0 s, got {self.camera_info_wait}')
-        self._waiting: deque[Image] = deque(maxlen=5)
+        self._waiting = AwaitingInfo(maxlen=5)
         self._first_image_s: float | None = None
         self._uncalibrated = False
         sensor = sensor_input_qos(self)
@@ -66,26 +66,25 @@ class HorizonNode(Node):
         if not (fx > 0 and fy > 0):
             self.drops.drop('stereo/left/camera_info', 'uncalibrated camera_info (fx or fy is 0)')
             self._uncalibrated = True   # a camera_info came, but no intrinsics will: stop waiting
-            while self._waiting:
-                self._detect(self._waiting.popleft())
+            for held in self._waiting.release():
+                self._detect(held)
             return
         if self._intrinsics != (fx, fy, cx, cy):
             self._intrinsics = (fx, fy, cx, cy)
             self.detector = HorizonDetector(dataclasses.replace(self.params, fx=fx, fy=fy, cx=cx, cy=cy))
-        while self._waiting:
-            self._detect(self._waiting.popleft())
+        for held in self._waiting.release():
+            self._detect(held)
 
     def _on_image(self, msg: Image) -> None:
         if self._intrinsics is None and not self._uncalibrated:
             now = time.monotonic()
             self._first_image_s = self._first_image_s if self._first_image_s is not None else now
             if now - self._first_image_s < self.camera_info_wait:
-                if len(self._waiting) == self._waiting.maxlen:
+                if self._waiting.hold(msg):
                     self.drops.drop('stereo/left/image_raw', 'no camera_info yet (kept the newest frames)')
-                self._waiting.append(msg)
                 return
-            while self._waiting:
-                self._detect(self._waiting.popleft())
+            for held in self._waiting.release():
+                self._detect(held)
         self._detect(msg)
 
     def _detect(self, msg: Image) -> None:

@@ -74,22 +74,31 @@ def test_real_frames_give_the_true_horizon_with_the_image_header(ros):
     node.destroy_node()
 
 
-def test_attitude_uses_camera_info_intrinsics(ros):
-    """A synthetic sky/sea image whose horizon is the exact image of a known attitude."""
-    fx, w, h = 500.0, 640, 360
-    roll, pitch = math.radians(3.0), math.radians(-4.0)
-    slope, intercept = line_from_attitude(roll, pitch, fx, fx, w / 2, h / 2)
-    u, v = np.meshgrid(np.arange(w), np.arange(h))
-    rng = np.random.default_rng(1)
+FX, W, H = 500.0, 640, 360
+
+
+def _sky_sea(roll_deg: float, pitch_deg: float, seed: int) -> np.ndarray:
+    """A synthetic sky/sea image (W x H, focal FX) whose horizon is the exact image of the attitude."""
+    slope, intercept = line_from_attitude(math.radians(roll_deg), math.radians(pitch_deg), FX, FX, W / 2, H / 2)
+    u, v = np.meshgrid(np.arange(W), np.arange(H))
+    rng = np.random.default_rng(seed)
     sea = v > slope * u + intercept
-    img = np.where(sea, 90.0, 170.0) + rng.normal(0, 2.0, (h, w)) + sea * rng.normal(0, 6.0, (h, w))
-    img = np.clip(img, 0, 255).astype(np.uint8)
+    img = np.where(sea, 90.0, 170.0) + rng.normal(0, 2.0, (H, W)) + sea * rng.normal(0, 6.0, (H, W))
+    return np.clip(img, 0, 255).astype(np.uint8)
+
+
+def _camera_info() -> CameraInfo:
+    info = CameraInfo(width=W, height=H)
+    info.k = [FX, 0.0, W / 2, 0.0, FX, H / 2, 0.0, 0.0, 1.0]
+    info.p = [FX, 0.0, W / 2, 0.0, 0.0, FX, H / 2, 0.0, 0.0, 0.0, 1.0, 0.0]
+    return info
+
+
+def test_attitude_uses_camera_info_intrinsics(ros):
+    img = _sky_sea(3.0, -4.0, seed=1)
     node = HorizonNode()
     got = _capture(node)
-    info = CameraInfo(width=w, height=h)
-    info.k = [fx, 0.0, w / 2, 0.0, fx, h / 2, 0.0, 0.0, 1.0]
-    info.p = [fx, 0.0, w / 2, 0.0, 0.0, fx, h / 2, 0.0, 0.0, 0.0, 1.0, 0.0]
-    node._on_info(info)
+    node._on_info(_camera_info())
     node._on_image(array_to_image(img, 'mono8', Header()))
     assert got[0].valid
     assert math.degrees(got[0].roll) == pytest.approx(3.0, abs=0.2)
@@ -98,21 +107,13 @@ def test_attitude_uses_camera_info_intrinsics(ros):
 
 
 def test_images_before_the_camera_info_wait_for_it(ros):
-    fx, w, h = 500.0, 640, 360
-    slope, intercept = line_from_attitude(0.0, math.radians(-4.0), fx, fx, w / 2, h / 2)
-    u, v = np.meshgrid(np.arange(w), np.arange(h))
-    rng = np.random.default_rng(2)
-    sea = v > slope * u + intercept
-    img = np.where(sea, 90.0, 170.0) + rng.normal(0, 2.0, (h, w)) + sea * rng.normal(0, 6.0, (h, w))
-    img = np.clip(img, 0, 255).astype(np.uint8)
+    img = _sky_sea(0.0, -4.0, seed=2)
     node = HorizonNode()
     got = _capture(node)
     for i in range(2):
         node._on_image(array_to_image(img, 'mono8', Header(stamp=Time(sec=i))))
     assert got == []
-    info = CameraInfo(width=w, height=h)
-    info.p = [fx, 0.0, w / 2, 0.0, 0.0, fx, h / 2, 0.0, 0.0, 0.0, 1.0, 0.0]
-    node._on_info(info)
+    node._on_info(_camera_info())
     # both frames, in order, with the camera_info's intrinsics (without it, the 50 deg default field
     # of view reads -2.8 deg)
     assert [m.header.stamp.sec for m in got] == [0, 1]

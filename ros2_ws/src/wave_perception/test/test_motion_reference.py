@@ -6,7 +6,7 @@ import math
 import pytest
 from scipy.spatial.transform import Rotation
 
-from wave_perception.motion_reference import MotionReference
+from wave_perception.motion_reference import HorizonWait, MotionReference
 from wave_perception.wave_lines import CameraModel, attitude_from_horizon
 
 CAM = CameraModel(fx=440.0, fy=440.0, cx=319.5, cy=179.5, baseline=0.12, camera_height=0.5)
@@ -58,6 +58,41 @@ def test_a_frame_waits_for_its_horizon_only_while_it_may_still_come():
     for mode in ("imu", "none"):
         other = MotionReference(mode)
         assert not other.horizon_pending(1000 * MS, publisher_seen=True)
+
+
+def test_held_frames_go_on_in_order_once_their_horizon_came_or_they_waited_too_long():
+    ref = MotionReference("auto")
+    wait = HorizonWait(ref, wait_s=1.0, max_frames=3)
+    for k, stamp in enumerate((100, 200, 300)):
+        wait.add(stamp * MS, f"f{stamp}", now_s=10.0 + 0.01 * k)
+    assert wait.release(10.1, publisher_seen=True) == []
+    ref.add_horizon(200 * MS, 0.0, 100.0)
+    assert wait.release(10.1, publisher_seen=True) == ["f100", "f200"]
+    assert len(wait) == 1
+    assert wait.release(11.1, publisher_seen=True) == ["f300"]   # waited 1 s
+    # no horizon node up: nothing waits
+    wait.add(400 * MS, "f400", now_s=12.0)
+    assert wait.release(12.0, publisher_seen=False) == ["f400"]
+    # more than max_frames waiting: the oldest goes on
+    for stamp in (500, 600, 700, 800):
+        wait.add(stamp * MS, f"f{stamp}", now_s=13.0)
+    assert wait.release(13.0, publisher_seen=True) == ["f500"]
+
+
+def test_waiting_for_the_first_horizon_ends_with_it_or_with_one_timeout():
+    ref = MotionReference("auto")
+    wait = HorizonWait(ref, wait_s=1.0, max_frames=30, expect_first=True)
+    wait.add(100 * MS, "a", now_s=0.0)
+    assert wait.release(0.5, publisher_seen=False) == []   # no publisher discovered yet: waits
+    assert wait.release(1.0, publisher_seen=False) == ["a"]
+    assert wait.gave_up_first and not wait.expect_first
+    wait.add(200 * MS, "b", now_s=2.0)
+    assert wait.release(2.0, publisher_seen=False) == ["b"]   # no second wait
+    other = HorizonWait(ref, wait_s=1.0, max_frames=30, expect_first=True)
+    other.horizon_arrived()
+    assert not other.expect_first and not other.gave_up_first
+    with pytest.raises(ValueError, match="horizon_wait"):
+        HorizonWait(ref, wait_s=-1.0, max_frames=30)
 
 
 def test_modes_ignore_the_other_reference():

@@ -79,7 +79,7 @@ def test_without_its_horizon_a_frame_goes_on_with_the_imu_after_the_wait(ros):
     _frame(node, 5)
     assert len(out) == 1 and out[0].reference == TrackedWaveArray.REFERENCE_IMU
     # that wait timed out: the node stops expecting a horizon node that never published
-    assert not node.expect_horizon
+    assert not node.waiting.expect_first
     node.destroy_node()
 
 

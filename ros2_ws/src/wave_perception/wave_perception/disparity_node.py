@@ -20,8 +20,8 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 from stereo_msgs.msg import DisparityImage
 
 from wave_perception.image_msgs import array_to_image, image_to_array
-from wave_perception.rosutil import (InputDrops, add_to_pair, declare_parameters_from, input_synchronizer,
-                                     run_node, sensor_input_qos, stage_qos, stamp_ns)
+from wave_perception.rosutil import (AwaitingInfo, InputDrops, add_to_pair, declare_parameters_from,
+                                     input_synchronizer, run_node, sensor_input_qos, stage_qos, stamp_ns)
 from wave_perception.stereo import CameraModel, StereoMatcher, StereoParams, disparity_to_points
 
 #: descriptions of the StereoParams fields that carry no comment of their own
@@ -64,7 +64,7 @@ class DisparityNode(Node):
         self._matcher: StereoMatcher | None = None
         self._matcher_key: tuple | None = None
         # the first pair often arrives before its camera_info: it waits for it instead of being lost
-        self._waiting_for_info: tuple[Image, Image] | None = None
+        self._waiting_for_info = AwaitingInfo()
         self.frames = 0
         self.latency_ms: deque[float] = deque(maxlen=1000)   # capture stamp -> publish, ms
 
@@ -81,10 +81,9 @@ class DisparityNode(Node):
 
     def _on_info(self, side: str, msg: CameraInfo) -> None:
         self.infos[side] = msg
-        if self._waiting_for_info is not None and None not in self.infos.values():
-            left, right = self._waiting_for_info
-            self._waiting_for_info = None
-            self._process(left, right)
+        if None not in self.infos.values():
+            for left, right in self._waiting_for_info.release():
+                self._process(left, right)
 
     def _on_image(self, side: str, msg: Image) -> None:
         stamp = stamp_ns(msg.header.stamp)
@@ -92,9 +91,8 @@ class DisparityNode(Node):
         if pair is None:
             return
         if None in self.infos.values():
-            if self._waiting_for_info is not None:
+            if self._waiting_for_info.hold((pair.left, pair.right)):
                 self.drops.drop('stereo/left/image_raw', 'no camera_info received yet')
-            self._waiting_for_info = (pair.left, pair.right)
             return
         self._process(pair.left, pair.right)
 

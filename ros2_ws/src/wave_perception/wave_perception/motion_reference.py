@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import bisect
 from collections import deque
+from typing import Any
 
 from .attitude import camera_attitude_from_imu
 from .wave_lines import CameraModel, horizon_from_attitude
@@ -100,3 +101,52 @@ class MotionReference:
                 roll, pitch = camera_attitude_from_imu(q, self.mount_roll, self.mount_pitch)
                 return "imu", horizon_from_attitude(roll, pitch, camera)
         return "none", None
+
+
+class HorizonWait:
+    """Frames held, in order, until their horizon has come (see MotionReference.horizon_pending).
+
+    A frame goes on when its horizon (or a later one) has arrived, when no horizon node is up, when
+    it has waited ``wait_s`` (wall clock), or when more than ``max_frames`` wait.  ``expect_first``
+    makes frames wait for the first horizon before a horizon publisher is known (the start of a
+    replay); it ends with the first horizon or the first wait that times out.
+    """
+
+    def __init__(self, motion: MotionReference, wait_s: float, max_frames: int, expect_first: bool = False):
+        if not wait_s >= 0:
+            raise ValueError(f"horizon_wait must be >= 0 s, got {wait_s}")
+        self.motion = motion
+        self.wait_s = float(wait_s)
+        self.max_frames = int(max_frames)
+        self.expect_first = bool(expect_first)
+        self.gave_up_first = False   # set once, when a wait for the first horizon timed out
+        self._frames: deque[tuple[float, int, Any]] = deque()
+
+    def __len__(self) -> int:
+        return len(self._frames)
+
+    def add(self, stamp_ns: int, item: Any, now_s: float) -> None:
+        """Hold the frame captured at stamp_ns (arrived at now_s, monotonic s)."""
+        self._frames.append((now_s, int(stamp_ns), item))
+
+    def horizon_arrived(self) -> None:
+        """A horizon message came: from now on the discovered publisher decides."""
+        self.expect_first = False
+
+    def release(self, now_s: float, publisher_seen: bool) -> list:
+        """The frames that may go on now, oldest first."""
+        out = []
+        expected = self.expect_first or publisher_seen
+        while self._frames:
+            arrived, stamp, item = self._frames[0]
+            if self.motion.horizon_pending(stamp, expected):
+                if now_s - arrived < self.wait_s and len(self._frames) <= self.max_frames:
+                    break
+                if self.expect_first:
+                    self.expect_first = False
+                    self.gave_up_first = True
+                    expected = publisher_seen
+            self._frames.popleft()
+            out.append(item)
+        return out
+

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import importlib
 import sys
+from collections import deque
 from collections.abc import Callable, Sequence
 
 import rclpy
@@ -266,6 +267,28 @@ class InputDrops:
     @property
     def total(self) -> int:
         return sum(self.counts.values())
+
+
+class AwaitingInfo:
+    """Frames that came before the camera_info they need: the newest ``maxlen`` wait, in order."""
+
+    def __init__(self, maxlen: int = 1) -> None:
+        self._items: deque = deque(maxlen=maxlen)
+
+    def __bool__(self) -> bool:
+        return bool(self._items)
+
+    def hold(self, item) -> bool:
+        """Keep ``item``; True if that pushed an older one out (the caller counts it dropped)."""
+        full = len(self._items) == self._items.maxlen
+        self._items.append(item)
+        return full
+
+    def release(self) -> list:
+        """The held frames, oldest first; none are held afterwards."""
+        out = list(self._items)
+        self._items.clear()
+        return out
 
 
 def field_comments(cls: type) -> dict[str, str]:

@@ -28,8 +28,8 @@ from std_msgs.msg import Header
 from wave_stereo_msgs.msg import MarkerArray, MarkerObservation, SeaState
 
 from wave_perception.image_msgs import image_to_array
-from wave_perception.rosutil import (InputDrops, add_to_pair, input_synchronizer, run_node, sensor_input_qos,
-                                     stage_qos, stamp_ns, time_from_ns)
+from wave_perception.rosutil import (AwaitingInfo, InputDrops, add_to_pair, input_synchronizer, run_node,
+                                     sensor_input_qos, stage_qos, stamp_ns, time_from_ns)
 from wave_perception.seastate import analyse_series
 from wave_perception.tank_markers import HSVThresholds, MarkerTracker, TrackerParams
 
@@ -91,7 +91,7 @@ class TankMarkersNode(Node):
         self.tracker: MarkerTracker | None = None
         self.info: CameraInfo | None = None
         # the first pair often arrives before the camera_info: it waits for it instead of being lost
-        self._waiting_for_info: tuple[Image, Image] | None = None
+        self._waiting_for_info = AwaitingInfo()
         self.sync = input_synchronizer(self)
         self.drops = InputDrops(self)
         self.frames = 0
@@ -115,9 +115,7 @@ class TankMarkersNode(Node):
 
     def _on_info(self, msg: CameraInfo) -> None:
         self.info = msg
-        if self._waiting_for_info is not None:
-            left, right = self._waiting_for_info
-            self._waiting_for_info = None
+        for left, right in self._waiting_for_info.release():
             self._process(left, right)
 
     def _on_image(self, side: str, msg: Image) -> None:
@@ -126,9 +124,8 @@ class TankMarkersNode(Node):
         if pair is None:
             return
         if self.info is None:
-            if self._waiting_for_info is not None:
+            if self._waiting_for_info.hold((pair.left, pair.right)):
                 self.drops.drop('tank/left/image_raw', 'no tank/right/camera_info yet')
-            self._waiting_for_info = (pair.left, pair.right)
             return
         self._process(pair.left, pair.right)
 

@@ -27,7 +27,7 @@ from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, WaveLine, WaveLi
 
 from wave_perception import jit
 from wave_perception.image_msgs import image_to_array, to_gray
-from wave_perception.motion_reference import MotionReference
+from wave_perception.motion_reference import HorizonWait, MotionReference
 from wave_perception.rosutil import (InputDrops, add_to_pair, declare_parameters_from, input_queue_depth,
                                      input_synchronizer, run_node, sensor_input_qos, stage_qos, stamp_ns)
 from wave_perception.stereo import StereoGeometry
@@ -67,6 +67,7 @@ class WaveLinesNode(Node):
         self.nominal_roll = math.radians(d('nominal_roll_deg', 0.0, 'deg, camera roll on a calm sea'))
         self.nominal_pitch = math.radians(d('nominal_pitch_deg', -8.0,
                                             'deg, camera pitch on a calm sea (positive = looking up)'))
+        backlog = input_queue_depth(self) + MAX_WAITING_FRAMES   # frames that can wait behind a replay's backlog
         self.motion = MotionReference(
             d('reference', 'auto', "'auto', 'horizon', 'imu' or 'none': how boat motion is removed"),
             d('horizon_max_age', 0.15, 's, a horizon older than this (vs the frame) is stale'),
@@ -75,15 +76,15 @@ class WaveLinesNode(Node):
               'rad, camera body pitch in the IMU body (positive = camera looks down)'),
             int(d('camera_imu_time_offset', 0.0, 's, IMU clock minus camera clock') * 1e9),
             # as many horizons as frames can wait behind a backlog, IMU samples for ten times that
-            horizons=input_queue_depth(self) + MAX_WAITING_FRAMES,
-            imu_samples=10 * (input_queue_depth(self) + MAX_WAITING_FRAMES))
-        self.horizon_wait = d('horizon_wait', 0.2, 's (wall clock), longest a frame waits for its horizon '
-                                                  'before it falls back to the IMU; a bag replay sets more')
-        if not self.horizon_wait >= 0:
-            raise ValueError(f'horizon_wait must be >= 0 s, got {self.horizon_wait}')
-        self.expect_horizon = d('expect_horizon', False, 'wait for the first horizon even before a horizon '
-                                                         'publisher is discovered (a replay of a graph with '
-                                                         'a horizon node); dropped after one wait times out')
+            horizons=backlog, imu_samples=10 * backlog)
+        # frames whose horizon has not come yet: (disparity, confidence)
+        self.waiting = HorizonWait(
+            self.motion,
+            d('horizon_wait', 0.2, 's (wall clock), longest a frame waits for its horizon before it falls back '
+                                   'to the IMU; a bag replay sets more'),
+            MAX_WAITING_FRAMES,
+            d('expect_horizon', False, 'wait for the first horizon even before a horizon publisher is discovered '
+                                       '(a replay of a graph with a horizon node); dropped after one wait times out'))
         self.detector = WaveLineDetector(self.params)
         # compile (or load) the numba kernels now, not on the first frame: ~15 s uncached
         warm_s = warm_up(self.params)
@@ -98,7 +99,7 @@ class WaveLinesNode(Node):
         self.infos: dict[str, CameraInfo | None] = {'left': None, 'right': None}
         sensor = sensor_input_qos(self)
         # left images for source 'rgb', kept as long as a disparity frame can lag behind them
-        self.images: deque[Image] = deque(maxlen=input_queue_depth(self) + MAX_WAITING_FRAMES)
+        self.images: deque[Image] = deque(maxlen=backlog)
         self.last_stamp = -1
         self._said_reference: str | None = None
         reliable = stage_qos(self, 10)
@@ -109,8 +110,6 @@ class WaveLinesNode(Node):
                                      lambda m: self._pair('right', stamp_ns(m.header.stamp), m), reliable)
         else:
             self.create_subscription(Image, 'stereo/left/image_raw', lambda m: self.images.append(m), sensor)
-        # frames whose horizon has not come yet: (arrival, monotonic s; disparity; confidence)
-        self.waiting: deque[tuple[float, DisparityImage, Image | None]] = deque()
         self.create_subscription(HorizonLine, 'horizon', self._on_horizon, reliable)
         self.create_timer(0.02, self._flush_waiting)
         self.create_subscription(Imu, 'imu/data', self._on_imu, sensor)
@@ -123,12 +122,12 @@ class WaveLinesNode(Node):
 
     def _on_horizon(self, msg: HorizonLine) -> None:
         self.motion.add_horizon(stamp_ns(msg.header.stamp), msg.slope, msg.intercept, msg.valid)
-        self.expect_horizon = False   # it came: from now on the discovered publisher decides
+        self.waiting.horizon_arrived()
         self._flush_waiting()
 
     def _submit(self, disparity: DisparityImage, confidence: Image | None) -> None:
         """Process a frame now, or keep it (in order) until its horizon has come."""
-        self.waiting.append((time.monotonic(), disparity, confidence))
+        self.waiting.add(stamp_ns(disparity.header.stamp), (disparity, confidence), time.monotonic())
         self._flush_waiting()
 
     def _flush_waiting(self) -> None:
@@ -137,18 +136,14 @@ class WaveLinesNode(Node):
         The horizon node usually publishes before the slower disparity node; when it lags, a
         frame would otherwise fall back to the IMU depending on the machine's load.
         """
-        now = time.monotonic()
-        while self.waiting:
-            arrived, disparity, confidence = self.waiting[0]
-            expected = self.expect_horizon or self.count_publishers('horizon') > 0
-            if self.motion.horizon_pending(stamp_ns(disparity.header.stamp), expected):
-                if now - arrived < self.horizon_wait and len(self.waiting) <= MAX_WAITING_FRAMES:
-                    return
-                if self.expect_horizon:
-                    self.expect_horizon = False
-                    self.get_logger().warning(f'no horizon within {self.horizon_wait:g} s of a frame: '
-                                              'no longer waiting for the first one')
-            self.waiting.popleft()
+        if not self.waiting:
+            return
+        had_first = self.waiting.expect_first
+        ready = self.waiting.release(time.monotonic(), self.count_publishers('horizon') > 0)
+        if had_first and self.waiting.gave_up_first:
+            self.get_logger().warning(f'no horizon within {self.waiting.wait_s:g} s of a frame: '
+                                      'no longer waiting for the first one')
+        for disparity, confidence in ready:
             self._process(disparity, confidence)
 
     def _on_imu(self, msg: Imu) -> None:

@@ -43,11 +43,12 @@ something (on simulated 3-30 s scenes, without the relative test the median TTI 
 samples).  A track whose height (the median of its last ``height_history`` known line heights) is
 known and below ``min_height_m`` is not confirmed: a calm sea's ripples are real crests, tracked
 like any other, but no threat (calm 20 s scene, Hs 2 cm: 4 confirmed tracks without the test, 0
-with 0.05 m, and with 0.03-0.06 m in a first version of the height kernel; fifteen 30 s scenes at Hs 0.3 m with 0.05 m: confirmed tracks 597 -> 507, id
-switches 103 -> 94, median TTI error at 2 s 0.28 s either way, coverage at 2 s 0.33 -> 0.30; the
-wide rig's TTI at 5 s unchanged, 0.61 s).  A track whose lines never had a height (no disparity
-in front of them) is not held back.  A tentative track is deleted when L < ``delete_llr``.  Random lines rarely
-fall near the predicted range and bearing, so their score falls while a wave's rises.  A
+with 0.05 m, and with 0.03-0.06 m in a first version of the height kernel; fifteen 30 s scenes
+at Hs 0.3 m with 0.05 m: confirmed tracks 597 -> 507, id switches 103 -> 94, median TTI error at
+2 s 0.28 s either way, coverage at 2 s 0.33 -> 0.30; the wide rig's TTI at 5 s unchanged,
+0.61 s).  A track whose lines never had a height (no disparity in front of them) is not held
+back.  A tentative track is deleted when L < ``delete_llr``.  Random lines rarely fall near the
+predicted range and bearing, so their score falls while a wave's rises.  A
 confirmed track is deleted after more than ``max_misses`` consecutive misses.
 Ids count up from 1 and are never reused.  A frame whose stamp is not newer than the last one is
 dropped (counted in ``dropped_frames``); it never changes the state.

@@ -53,7 +53,8 @@ class WaveTrackerNode(Node):
             closing_speed=float(t.closing_speed), closing_speed_std=float(t.closing_speed_std),
             time_to_impact=float(t.time_to_impact), time_to_impact_std=float(t.time_to_impact_std),
             bearing=float(t.bearing), size_class=int(t.size_class), occlusion_area=float(t.occlusion_area),
-            height=float(t.height), first_seen=time_from_ns(round(t.first_seen * 1e9)), age=float(t.age), hits=int(t.hits), misses=int(t.misses))
+            height=float(t.height), first_seen=time_from_ns(round(t.first_seen * 1e9)), age=float(t.age),
+            hits=int(t.hits), misses=int(t.misses))
             for t in snap.tracks if math.isfinite(t.range)]
         self.pub.publish(out)
 

@@ -649,9 +649,9 @@ class _Pool:
     """What the runs of one evaluation add up to."""
 
     params: EvalParams
-    recorded: LineScores = None
-    shifted: LineScores = None
-    tracks: TrackScores = None
+    recorded: LineScores = field(init=False)         # the graph's lines
+    shifted: LineScores = field(init=False)          # the same lines moved off their crests
+    tracks: TrackScores = field(init=False)
     sources: dict = field(default_factory=dict)      # source -> LineScores of the offline detector
     no_horizon: dict = field(default_factory=dict)   # source -> frames without a horizon
     floor_frames: list = field(default_factory=list)  # truth waves of every scored track frame

@@ -257,6 +257,40 @@ def test_out_of_order_frame_is_dropped_and_counted():
     assert [tr.id for tr in nxt.tracks] == [b[0] for b in before]
 
 
+def test_prediction_between_frames_counts_down_and_leaves_the_tracker_unchanged():
+    # a 4 Hz camera: the tracks are predicted to 10 Hz in between, and tracking goes on exactly
+    # as without the predictions
+    ts, r_true, z, sig = approaching(r0=40.0, t_end=5.0, rate=4.0)
+    with_pred, without = WaveTracker(SCRIPTED), WaveTracker(SCRIPTED)
+    for k, (t, zz, s) in enumerate(zip(ts, z, sig)):
+        m = [WaveMeasurement(zz, s, 0.0)]
+        snap, ref = with_pred.update(t, m), without.update(t, m)
+        assert not snap.predicted
+        assert [(a.id, a.range, a.closing_speed, a.confirmed, a.hits) for a in snap.tracks] == \
+            [(b.id, b.range, b.closing_speed, b.confirmed, b.hits) for b in ref.tracks]
+        for dt in (0.1, 0.2):
+            pred = with_pred.predict(t + dt)
+            assert pred.predicted and pred.stamp_s == t + dt
+            for a, b in zip(pred.tracks, snap.tracks):
+                assert (a.id, a.confirmed, a.hits, a.misses) == (b.id, b.confirmed, b.hits, b.misses)
+                assert a.range == pytest.approx(b.range - b.closing_speed * dt)
+                assert a.closing_speed == b.closing_speed
+                assert a.range_std > b.range_std and a.closing_speed_std > b.closing_speed_std
+                assert a.age == pytest.approx(b.age + dt)
+                if math.isfinite(b.time_to_impact):
+                    assert a.time_to_impact == pytest.approx(b.time_to_impact - dt)   # real time
+            if snap.has_next_impact:
+                assert pred.next_impact_id == snap.next_impact_id
+                assert pred.next_time_to_impact == pytest.approx(snap.next_time_to_impact - dt)
+    assert snap.has_next_impact   # the wave was confirmed, so the countdown above was checked
+    late = with_pred.predict(ts[-1] + 0.3)
+    assert abs(late.tracks[0].time_to_impact - (r_true[-1] / C_PHASE - 0.3)) < 3 * late.tracks[0].time_to_impact_std
+    with pytest.raises(ValueError, match='before the latest frame'):
+        with_pred.predict(ts[-1] - 0.1)
+    with pytest.raises(ValueError, match='no frame tracked yet'):
+        WaveTracker(SCRIPTED).predict(1.0)
+
+
 def test_measurements_from_detected_lines_and_bad_input():
     lines = [DetectedLine(0, 200, 600, 200, 200.0, math.pi / 2, range=20.0, range_std=0.5, bearing=0.1,
                           range_source=RANGE_FROM_HORIZON, occlusion_area=50.0, size_class=2, score=0.9),

@@ -298,10 +298,14 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
 
 def replay_parameters(graph: Sequence[NodeSpec], depth: int) -> dict[str, object]:
     """The parameters a lossless replay gives every node of ``graph`` (nodes that do not declare
-    one ignore it): reliable inputs ``depth`` deep, and frames that wait for their horizon as
-    long as a backlog may hold it back."""
-    return {INPUT_QUEUE_DEPTH: int(depth), INPUT_RELIABLE: True, 'horizon_wait': REPLAY_HORIZON_WAIT_S,
-            'expect_horizon': any('/horizon' in spec.outputs for spec in graph)}
+    one ignore it): reliable inputs ``depth`` deep, frames that wait for their horizon as long as
+    a backlog may hold it back, and no tracks predicted between frames (the wall clock of a
+    replay that works through a backlog says nothing of the time between two frames)."""
+    params = {INPUT_QUEUE_DEPTH: int(depth), INPUT_RELIABLE: True, 'horizon_wait': REPLAY_HORIZON_WAIT_S,
+              'expect_horizon': any('/horizon' in spec.outputs for spec in graph)}
+    if any(spec.executable == 'wave_tracker' for spec in graph):
+        params['min_publish_rate_hz'] = 0.0
+    return params
 
 
 def busy_seconds(pid: int) -> float:

@@ -235,6 +235,7 @@ class TrackSnapshot:
     next_time_to_impact_std: float = _INF
     dropped: bool = False  # True if this call's frame was dropped (out of order)
     dropped_frames: int = 0  # total frames dropped so far
+    predicted: bool = False  # True: no new frame; the latest frame's tracks predicted to stamp_s
 
 
 class _Track:
@@ -261,6 +262,13 @@ class _Track:
             s = sorted(self.heights)  # a few values: cheaper than np.median
             n = len(s)
             self.height = 0.5 * (s[(n - 1) // 2] + s[n // 2])
+
+
+def _transition(dt: float, accel_psd: float) -> tuple[np.ndarray, np.ndarray]:
+    """(F, Q) of the constant-velocity model over dt s (module docstring)."""
+    F = np.array([[1.0, -dt], [0.0, 1.0]])
+    Q = accel_psd * np.array([[dt ** 3 / 3.0, -dt ** 2 / 2.0], [-dt ** 2 / 2.0, dt]])
+    return F, Q
 
 
 class WaveTracker:
@@ -315,9 +323,7 @@ class WaveTracker:
         dt = 0.0 if self._last is None else stamp_s - self._last
         self._last = stamp_s
 
-        q = p.accel_psd
-        F = np.array([[1.0, -dt], [0.0, 1.0]])
-        Q = q * np.array([[dt ** 3 / 3.0, -dt ** 2 / 2.0], [-dt ** 2 / 2.0, dt]])
+        F, Q = _transition(dt, p.accel_psd)
         for t in self._tracks:
             t.kf.F = F
             t.kf.Q = Q
@@ -382,13 +388,35 @@ class WaveTracker:
         self._snapshot = self._make_snapshot(stamp_s)
         return self._snapshot
 
-    def _make_snapshot(self, stamp_s: float) -> TrackSnapshot:
+    def predict(self, stamp_s: float) -> TrackSnapshot:
+        """The latest frame's tracks predicted (constant velocity, with the process noise) to time
+        stamp_s (s, not before the latest frame), without changing the tracker: no miss is counted,
+        no track confirmed or deleted, and the next frame is tracked as if this call never
+        happened.  For publishing between frames (a camera slower than the consumer's rate, or a
+        dropped frame); ``predicted`` is True in the result."""
+        if not isinstance(stamp_s, (int, float, np.floating, np.integer)) or not math.isfinite(stamp_s):
+            raise ValueError(f"stamp_s: must be a finite number of seconds, got {stamp_s!r}")
+        if self._last is None:
+            raise ValueError("predict: no frame tracked yet")
+        dt = float(stamp_s) - self._last
+        if dt < 0:
+            raise ValueError(f"predict: stamp_s {stamp_s} is before the latest frame ({self._last})")
+        snap = self._make_snapshot(float(stamp_s), dt)
+        snap.predicted = True
+        return snap
+
+    def _make_snapshot(self, stamp_s: float, dt: float = 0.0) -> TrackSnapshot:
+        """Snapshot of the tracks, predicted dt s past their last update (0: as they are)."""
         snap = TrackSnapshot(stamp_s=stamp_s, reference=REFERENCES[self.params.reference],
                              dropped_frames=self.dropped_frames)
+        if dt > 0:
+            F, Q = _transition(dt, self.params.accel_psd)
         best = None
         for t in self._tracks:
-            r, c = float(t.kf.x[0, 0]), float(t.kf.x[1, 0])
-            P = t.kf.P
+            x, P = t.kf.x, t.kf.P
+            if dt > 0:
+                x, P = F @ x, F @ P @ F.T + Q
+            r, c = float(x[0, 0]), float(x[1, 0])
             if c > 0:
                 tti = r / c
                 J = np.array([1.0 / c, -r / (c * c)])
@@ -415,6 +443,40 @@ class WaveTracker:
     def n_tracks(self) -> int:
         """Number of live tracks (tentative + confirmed)."""
         return len(self._tracks)
+
+
+class PredictionSchedule:
+    """When to publish a prediction between frames, so that tracks go out at least ``min_rate_hz``
+    while frames keep coming: a prediction is due once 1 / min_rate_hz s have passed since the
+    last message (frame or prediction), as long as the last frame came at most
+    ``max_prediction_s`` ago.  Times are the caller's clock (s, receipt time); the predicted stamp
+    is the last frame's capture stamp plus the time since its receipt, so predictions keep the
+    capture-time base of the frames.  min_rate_hz 0 turns predictions off."""
+
+    def __init__(self, min_rate_hz: float, max_prediction_s: float):
+        if not (math.isfinite(min_rate_hz) and min_rate_hz >= 0 and math.isfinite(max_prediction_s)
+                and max_prediction_s > 0):
+            raise ValueError(f"prediction schedule: need min_rate_hz >= 0 and max_prediction_s > 0, got "
+                             f"{min_rate_hz}, {max_prediction_s}")
+        self.period_s = 1.0 / min_rate_hz if min_rate_hz > 0 else _INF
+        self.max_prediction_s = max_prediction_s
+        self._frame: tuple[float, float] | None = None  # (receipt time, capture stamp) of the last frame
+        self._last_sent = -_INF
+
+    def frame(self, now_s: float, stamp_s: float) -> None:
+        """A frame's tracks went out at now_s; its capture stamp is stamp_s."""
+        self._frame = (now_s, stamp_s)
+        self._last_sent = now_s
+
+    def due(self, now_s: float) -> float | None:
+        """The stamp (s) to predict to and publish now, or None; a returned stamp counts as sent."""
+        if self._frame is None or now_s - self._last_sent < self.period_s:
+            return None
+        since_frame = now_s - self._frame[0]
+        if not 0 <= since_frame <= self.max_prediction_s:
+            return None
+        self._last_sent = now_s
+        return self._frame[1] + since_frame
 
 
 def benchmark(n_frames: int = 200, n_waves: int = 4, n_clutter: int = 3, seed: int = 0) -> dict:

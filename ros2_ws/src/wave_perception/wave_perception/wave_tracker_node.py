@@ -1,22 +1,33 @@
 """wave_tracker: Kalman-tracked waves with time to impact (thin adapter of wave_tracker.py).
 
-Subscribes to ``waves/lines``; for every line array (camera rate, >= 10 Hz on the rigs this
-is built for) publishes ``waves/tracks`` (wave_stereo_msgs/TrackedWaveArray, reliable, depth
-10) with the lines' capture stamp and frame ``base_link``: every track (id, range, closing
-speed, time to impact and their standard deviations, size class, age, hits) and the next
-impact. A frame out of order is dropped and counted, never tracked.
+Subscribes to ``waves/lines``; for every line array publishes ``waves/tracks``
+(wave_stereo_msgs/TrackedWaveArray, reliable, depth 10) with the lines' capture stamp and frame
+``base_link``: every track (id, range, closing speed, time to impact and their standard
+deviations, size class, age, hits) and the next impact. A frame out of order is dropped and
+counted, never tracked.
+
+Between frames the tracks still go out at least ``min_publish_rate_hz`` (10 Hz): when no line
+array has come for 1 / min_publish_rate_hz s, the latest frame's tracks are predicted to the
+latest stamp plus the time since its arrival and published with ``predicted`` true (a camera
+slower than the consumer's rate, or a frame the detector dropped). The prediction never changes
+the tracker. Predictions stop ``max_prediction_s`` after the last frame, so a consumer's
+staleness watchdog sees the camera go. Time is the node's clock (``use_sim_time`` in replays
+with ``/clock``); ``./wave run`` replays, which run on the wall clock at any rate and with deep
+queues, turn predictions off.
 """
 from __future__ import annotations
 
 import math
 import sys
 
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from std_msgs.msg import Header
 from wave_stereo_msgs.msg import TrackedWave, TrackedWaveArray, WaveLineArray
 
 from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, stage_qos, time_from_ns
-from wave_perception.wave_tracker import TrackerParams, WaveTracker, measurements_from_lines
+from wave_perception.wave_tracker import (PredictionSchedule, TrackerParams, TrackSnapshot, WaveTracker,
+                                          measurements_from_lines)
 
 PARAM_DESCRIPTIONS = {
     'reference': "label only: the lines' own reference field is what is published",
@@ -32,19 +43,42 @@ class WaveTrackerNode(Node):
         self.params = TrackerParams(**values)
         self.params.validate()
         self.tracker = WaveTracker(self.params)
+        rate = self.declare_parameter('min_publish_rate_hz', 10.0, ParameterDescriptor(
+            description='Hz, tracks go out at least this often between frames, predicted (predicted: '
+                        'true); 0 = only on frames')).value
+        max_prediction = self.declare_parameter('max_prediction_s', 0.5, ParameterDescriptor(
+            description='s, no prediction later than this after the last frame')).value
+        self.schedule = PredictionSchedule(float(rate), float(max_prediction))
+        self.reference = 0  # of the latest line array: predictions carry it on
         self.drops = InputDrops(self)
         qos = stage_qos(self, 10)
         self.create_subscription(WaveLineArray, 'waves/lines', self._on_lines, qos)
         self.pub = self.create_publisher(TrackedWaveArray, 'waves/tracks', qos)
+        if rate > 0:
+            self.create_timer(0.2 / rate, lambda: self._predict(self._now_s()))
 
-    def _on_lines(self, msg: WaveLineArray) -> None:
+    def _now_s(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def _on_lines(self, msg: WaveLineArray, now_s: float | None = None) -> None:
         stamp_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
         snap = self.tracker.update(stamp_s, measurements_from_lines(msg.lines))
         if snap.dropped:
             self.drops.drop('waves/lines', 'frame out of order (stamp not newer than the last)')
             return
-        out = TrackedWaveArray(header=Header(stamp=msg.header.stamp, frame_id='base_link'),
-                               reference=int(msg.reference), has_next_impact=bool(snap.has_next_impact),
+        self.reference = int(msg.reference)
+        self.schedule.frame(self._now_s() if now_s is None else now_s, stamp_s)
+        self._publish(snap, msg.header.stamp)
+
+    def _predict(self, now_s: float) -> None:
+        """Publish the tracks predicted to now if the schedule says one is due."""
+        stamp_s = self.schedule.due(now_s)
+        if stamp_s is not None:
+            self._publish(self.tracker.predict(stamp_s), time_from_ns(round(stamp_s * 1e9)))
+
+    def _publish(self, snap: TrackSnapshot, stamp) -> None:
+        out = TrackedWaveArray(header=Header(stamp=stamp, frame_id='base_link'), predicted=bool(snap.predicted),
+                               reference=self.reference, has_next_impact=bool(snap.has_next_impact),
                                next_impact_id=int(snap.next_impact_id),
                                next_time_to_impact=float(snap.next_time_to_impact),
                                next_time_to_impact_std=float(snap.next_time_to_impact_std))

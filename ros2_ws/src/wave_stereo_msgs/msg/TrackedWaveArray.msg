@@ -1,5 +1,6 @@
 # The tracked waves at one image capture time.
-# header.stamp: capture time of the latest image used; header.frame_id: base_link.
+# header.stamp: capture time of the latest image used (or, when predicted, the time the tracks
+# are predicted to); header.frame_id: base_link.
 
 # reference values: how the boat's own motion is removed from the wave ranges
 uint8 REFERENCE_NONE=0        # raw camera geometry, boat pitch and heave not removed
@@ -13,3 +14,6 @@ bool has_next_impact          # true if some confirmed track is approaching
 uint32 next_impact_id         # id of the confirmed approaching track with the smallest time_to_impact
 float32 next_time_to_impact   # s, its time_to_impact (+inf if has_next_impact is false)
 float32 next_time_to_impact_std  # s, its standard deviation
+bool predicted                # true: no new image since the last message; the latest image's
+                              # tracks predicted (constant velocity) to header.stamp, so that
+                              # tracks go out at the tracker's min_publish_rate_hz between images

@@ -120,13 +120,16 @@ def test_disparity_at_line_reads_the_plane_under_the_line():
     d[d <= 0] = np.nan
     d[152:154, 100:110] = 30.0  # outliers in the sampled band
     d[150:158, 200:230] = np.nan  # a hole in it
-    ok, d_mid, res_std = ls.disparity_at_line(d, 50.0, 148.0, 250.0, 148.0, 2.0, 6.0, 5)
+    ok, d_mid, res_std = ls.disparity_at_line(d, 50.0, 148.0, 250.0, 148.0, 2.0, 6.0, 5, 0.0)
     assert ok
     assert abs(d_mid - (0.2 * 48 + 0.01 * 150)) < 1e-4  # extrapolated onto the line, outliers out
     assert res_std < 1e-4
+    # read 1 px below the line: the plane's disparity there
+    ok, d_below, _ = ls.disparity_at_line(d, 50.0, 148.0, 250.0, 148.0, 2.0, 6.0, 5, 1.0)
+    assert ok and abs(d_below - (0.2 * 49 + 0.01 * 150)) < 1e-4
     # nothing valid below the line: no disparity
     d[140:170] = np.nan
-    assert not ls.disparity_at_line(d, 50.0, 148.0, 250.0, 148.0, 2.0, 6.0, 5)[0]
+    assert not ls.disparity_at_line(d, 50.0, 148.0, 250.0, 148.0, 2.0, 6.0, 5, 0.0)[0]
 
 
 def test_disparity_edges_under_holes_and_at_jumps():
@@ -185,7 +188,7 @@ def test_disparity_at_line_on_a_slightly_sloped_line_over_one_valid_row():
         d = np.full((200, 300), np.nan, np.float32)
         d[150:152] = 4.3
         d[150:152] += np.random.default_rng(seed).normal(0.0, 0.05, (2, 300)).astype(np.float32)
-        ok, d_mid, _ = ls.disparity_at_line(d, 50.0, 148.0, 250.0, 149.4, 2.0, 6.0, 5)
+        ok, d_mid, _ = ls.disparity_at_line(d, 50.0, 148.0, 250.0, 149.4, 2.0, 6.0, 5, 0.0)
         assert ok
         assert abs(d_mid - 4.3) < 0.04
 
@@ -195,7 +198,7 @@ def test_disparity_at_line_from_a_single_valid_row_is_not_extrapolated():
     # slope along v (a least-squares minimum-norm solution put 0.69 px here for 4.3 px samples)
     d = np.full((200, 300), np.nan, np.float32)
     d[150] = 4.3 + 0.001 * np.arange(300)
-    ok, d_mid, res_std = ls.disparity_at_line(d, 50.0, 148.0, 250.0, 148.0, 2.0, 6.0, 5)
+    ok, d_mid, res_std = ls.disparity_at_line(d, 50.0, 148.0, 250.0, 148.0, 2.0, 6.0, 5, 0.0)
     assert ok
     assert abs(d_mid - (4.3 + 0.001 * 150)) < 1e-4
     assert res_std < 1e-4

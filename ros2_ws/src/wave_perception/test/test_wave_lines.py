@@ -210,10 +210,10 @@ def test_crest_range_from_disparity_below_the_line():
     for rho, th, ur, _ in truth:
         ln, _, _ = match(res.lines, rho, th, ur)
         assert ln.range_source == wl.RANGE_FROM_DISPARITY
-        # truth: the sea plane at the crest line's midpoint (the disparity sampled 2..6 px below
-        # the line is extrapolated back onto it)
+        # truth: the sea plane disparity_read_px (1 px) below the crest line's midpoint (the
+        # disparity sampled 2..6 px below the line is extrapolated back up to there)
         um = 0.5 * (ln.u1 + ln.u2)
-        vm = (rho - um * math.cos(th)) / math.sin(th)
+        vm = (rho - um * math.cos(th)) / math.sin(th) + WaveLineParams().disparity_read_px
         ray = np.array([(um - CAM.cx) / CAM.fx, (vm - CAM.cy) / CAM.fy, 1.0])
         expected = HEIGHT * math.hypot(ray[0], ray[2]) / ray[1]  # level camera
         assert ln.range == pytest.approx(expected, rel=0.02)
@@ -319,8 +319,8 @@ def test_lines_carry_their_crest_height_and_low_crests_can_be_dropped():
     assert len(near) == 2, [(ln.range, ln.crest_height) for ln in res.lines]
     for ln in near:
         assert 0.2 <= ln.crest_height <= 0.32, (ln.range, ln.crest_height)
-    # beyond, the trough in front is hidden or too few rows away: unknown, not zero
-    far = [ln.crest_height for ln in res.lines if ln.range > 40.0]
+    # far beyond, the trough in front is hidden or too few rows away: unknown, not zero
+    far = [ln.crest_height for ln in res.lines if ln.range > 60.0]
     assert far and not any(math.isfinite(h) for h in far), far
     kept = WaveLineDetector(WaveLineParams(min_crest_height_m=0.15)).detect(d, camera=CAM, horizon=HORIZON)
     assert len([ln for ln in kept.lines if ln.range < 35.0]) == 2

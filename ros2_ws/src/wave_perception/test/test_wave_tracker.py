@@ -325,14 +325,17 @@ def test_receding_wave_has_infinite_tti_and_is_not_next():
 def test_detector_and_tracker_end_to_end_on_an_approaching_crest():
     """A crest hole moving down a synthetic sea-plane disparity map as the wave approaches at the
     phase speed: lines -> tracker -> the time to impact of the true range."""
-    from wave_perception.wave_lines import WaveLineDetector
+    from wave_perception.wave_lines import WaveLineDetector, WaveLineParams
     H, W = 360, 640
     v, u = np.mgrid[0:H, 0:W].astype(np.float64)
     base = (CAM.fx * CAM.baseline / CAM.camera_height) * (v - CAM.cy) / CAM.fy  # level camera
     base[base <= 0] = np.nan
     # the hole is cut into a flat sea: a crest without relief, so the height gate is off here
     # (and with it on, this "wave" of height 0 is never confirmed)
-    det, trk, gated = WaveLineDetector(), WaveTracker(TrackerParams(min_height_m=0.0)), WaveTracker()
+    # an exact map (no matcher): its disparity is read at the boundary itself (the default reads
+    # 1 px below, where a matcher's disparity is right)
+    det = WaveLineDetector(WaveLineParams(disparity_read_px=0.0))
+    trk, gated = WaveTracker(TrackerParams(min_height_m=0.0)), WaveTracker()
     r0 = 30.0
     for k in range(36):
         t = 0.1 * k

@@ -541,11 +541,11 @@ def _pixel_on_line(p0u, p0v, p1u, p1v, t, off, w, h):
 
 
 @njit_cached
-def disparity_at_line(dmap, p0u, p0v, p1u, p1v, off0, off1, min_samples):
-    """Disparity (px) of the line p0-p1 at its midpoint, from the valid disparity sampled
-    off0..off1 px below it (16 x 3 samples): an affine fit d = a + b (u - um) + c (v - vm) (a
-    plane's disparity is affine in u, v) with one pass of 3-MAD outlier rejection, read at the
-    midpoint.  (ok, disparity, residual std; 0 with fewer than 3 residuals)."""
+def disparity_at_line(dmap, p0u, p0v, p1u, p1v, off0, off1, min_samples, read_off):
+    """Disparity (px) under the line p0-p1, from the valid disparity sampled off0..off1 px below
+    it (16 x 3 samples): an affine fit d = a + b (u - um) + c (v - vm) (a plane's disparity is
+    affine in u, v) with one pass of 3-MAD outlier rejection, read read_off px below the
+    midpoint (um, vm).  (ok, disparity, residual std; 0 with fewer than 3 residuals)."""
     h, w = dmap.shape
     um, vm = 0.5 * (p0u + p1u), 0.5 * (p0v + p1v)
     n_along, n_off = 16, 3
@@ -573,7 +573,7 @@ def disparity_at_line(dmap, p0u, p0v, p1u, p1v, off0, off1, min_samples):
         use = inl
         coef = _affine_fit(a, y, use)
     res = _residuals(a, y, coef)[use]
-    return True, coef[0], np.std(res) if res.size > 2 else 0.0
+    return True, coef[0] + coef[2] * read_off, np.std(res) if res.size > 2 else 0.0
 
 
 @njit_cached

@@ -363,6 +363,12 @@ class WaveLineParams:
     size_min_history: int = 3  # fewer holes -> SIZE_UNKNOWN
     # --- ranging
     disparity_band_px: tuple[float, float] = (2.0, 6.0)  # px, two floats: the band of rows below the line whose disparity ranges it
+    disparity_read_px: float = 1.0  # px, the band's disparity fit is read this far below the line
+    #   (the line sits on the boundary between the crest and the water or hole above it; read
+    #   there, the fit put matched lines 4-5 % too far at 0-15 m and 7 % at 15-20 m: the rows
+    #   next to the boundary carry the far side's lower disparity. Fifteen 30 s scenes at 0.5 m,
+    #   offline: 0 / 0.5 / 1 / 2 px gave a signed median range error at 10-15 m of +4.6 / +2.3 /
+    #   0.0 / -4.3 %)
     disparity_min_samples: int = 5
     disparity_std_px: float = 0.3  # px, 1-sigma disparity noise
     line_std_px: float = 1.0  # px, 1-sigma crest position along v
@@ -414,6 +420,9 @@ class WaveLineParams:
         b0, b1 = self.disparity_band_px
         if not 0 <= b0 <= b1:
             raise ValueError(f"params: disparity_band_px must satisfy 0 <= lo <= hi, got {self.disparity_band_px}")
+        if not 0 <= self.disparity_read_px <= b1:
+            raise ValueError(f"params: disparity_read_px must lie in [0, {b1}] (within the band), got "
+                             f"{self.disparity_read_px}")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -830,10 +839,10 @@ class WaveLineDetector:
             for i, (u1, v1, u2, v2) in enumerate(ends):
                 ok, d_i, r_i = line_segments.disparity_at_line(
                     dmap, u1, v1, u2, v2, float(p.disparity_band_px[0]), float(p.disparity_band_px[1]),
-                    int(p.disparity_min_samples))
+                    int(p.disparity_min_samples), float(p.disparity_read_px))
                 if ok and d_i > 0:
                     d_mid[i], res_std[i] = d_i, r_i
-        rng_d, bearing_d = range_from_disparity(um, vm, d_mid, camera, roll, pitch)
+        rng_d, bearing_d = range_from_disparity(um, vm + p.disparity_read_px, d_mid, camera, roll, pitch)
         # Z = fB/d -> sigma_Z = Z^2 sigma_d / (fB); sigma_d: matcher noise or the fit residual,
         # whichever is larger (matcher errors are correlated along a line)
         std_d = rng_d ** 2 * np.maximum(p.disparity_std_px, res_std) / (camera.disparity_focal * camera.baseline)
@@ -890,7 +899,7 @@ def warm_up(params: WaveLineParams | None = None) -> float:
         det.detect(d, confidence, camera=cam, horizon=(0.0, 180.0))
         det.detect(d, camera=cam)
     # the per-line kernels run only for lines that survive: these parameters may leave none
-    line_segments.disparity_at_line(d, 40.0, 219.5, 500.0, 219.5, 2.0, 6.0, 5)
+    line_segments.disparity_at_line(d, 40.0, 219.5, 500.0, 219.5, 2.0, 6.0, 5, 1.0)
     labels = np.zeros(d.shape, np.int32)
     line_segments.hole_area_behind(labels, np.zeros(1), np.zeros(1, bool), 40.0, 219.5, 500.0, 219.5)
     valid = np.isfinite(d)

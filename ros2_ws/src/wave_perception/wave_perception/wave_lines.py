@@ -52,8 +52,18 @@ Pipeline of :meth:`WaveLineDetector.detect`:
    that camera roll does not look like a change of wave direction).
 6. Per line: range and bearing on the sea plane, hole area, size class, crest height, score.
    Range: where the disparity 2..6 px below (in front of) the line is valid, an affine fit of it
-   (a plane's disparity is affine in u, v) extrapolated onto the line, triangulated
-   (Z = f B / d) and made horizontal with the attitude; range_std = Z^2 sigma_d / (f B).
+   (a plane's disparity is affine in u, v) read ``disparity_read_px`` (1 px) below the line's
+   midpoint, triangulated (Z = f B / d) and made horizontal with the attitude; range_std =
+   Z^2 sigma_d / (f B).  Read on the line itself (the crest's boundary with the water or hole
+   above), the fit put matched lines 4-5 % too far on the 12 cm rig (7 % at 15-20 m): the matcher's
+   window carries the far side's lower disparity into the rows next to the boundary, and the
+   simulator's exact disparity still reads 2 % far there.  Fifteen 30 s scenes at 0.5 m, offline:
+   the signed median range error 0-20 m went from +4-7 % to 0-2.5 %, the share of 2 s waves a track
+   reports from 0.30 to 0.56 (0.28 -> 0.29 s median error, its interval 0.22-0.38 -> 0.23-0.34 s;
+   on the samples both report, 0.27 -> 0.23 s), but the 3 s median from 0.59 to 1.05 s (coverage
+   0.12 -> 0.22; 0.68 -> 0.70 s on common samples) and id switches from 94 to 160; the wide
+   rig's median at 5 s from 0.61 to 0.53 s (coverage 0.52 -> 0.59), at 2 s from 0.59 to 0.66 s.
+   On an exact disparity map (no matcher) read at 0.
    The band (``disparity_band_px``, 2-6 px) trades the TTI coverage of the 12 cm rig against its
    accuracy at 3 s and the wide rig's at 5 s: 4-12 px brought the lines' range bias from +5 % to
    +3 % and the share of 2 s waves a track reports from about 0.3 to about 0.8 (fifteen 30 s

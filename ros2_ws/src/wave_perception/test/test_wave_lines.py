@@ -322,6 +322,9 @@ def test_lines_carry_their_crest_height_and_low_crests_can_be_dropped():
     # far beyond, the trough in front is hidden or too few rows away: unknown, not zero
     far = [ln.crest_height for ln in res.lines if ln.range > 60.0]
     assert far and not any(math.isfinite(h) for h in far), far
+    # the 44 m crest: where its trough is only partly in view, the height is a lower bound
+    mid = [ln.crest_height for ln in res.lines if 40.0 < ln.range <= 60.0]
+    assert mid and all(not h > 0.32 for h in mid), mid
     kept = WaveLineDetector(WaveLineParams(min_crest_height_m=0.15)).detect(d, camera=CAM, horizon=HORIZON)
     assert len([ln for ln in kept.lines if ln.range < 35.0]) == 2
     cut = WaveLineDetector(WaveLineParams(min_crest_height_m=0.35)).detect(d, camera=CAM, horizon=HORIZON)

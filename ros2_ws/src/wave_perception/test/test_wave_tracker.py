@@ -271,6 +271,7 @@ def test_prediction_between_frames_counts_down_and_leaves_the_tracker_unchanged(
         for dt in (0.1, 0.2):
             pred = with_pred.predict(t + dt)
             assert pred.predicted and pred.stamp_s == t + dt
+            assert len(pred.tracks) == len(snap.tracks)
             for a, b in zip(pred.tracks, snap.tracks):
                 assert (a.id, a.confirmed, a.hits, a.misses) == (b.id, b.confirmed, b.hits, b.misses)
                 assert a.range == pytest.approx(b.range - b.closing_speed * dt)
@@ -285,6 +286,10 @@ def test_prediction_between_frames_counts_down_and_leaves_the_tracker_unchanged(
     assert snap.has_next_impact   # the wave was confirmed, so the countdown above was checked
     late = with_pred.predict(ts[-1] + 0.3)
     assert abs(late.tracks[0].time_to_impact - (r_true[-1] / C_PHASE - 0.3)) < 3 * late.tracks[0].time_to_impact_std
+    # predicted past the bow, the crest has arrived: it is no longer the next impact
+    tr = late.tracks[0]
+    gone = with_pred.predict(ts[-1] + tr.range / tr.closing_speed + 0.3 + 0.05)
+    assert gone.tracks[0].range < 0 and not gone.has_next_impact
     with pytest.raises(ValueError, match='before the latest frame'):
         with_pred.predict(ts[-1] - 0.1)
     with pytest.raises(ValueError, match='no frame tracked yet'):

@@ -1,9 +1,9 @@
 """``./wave bench <what> [--json OUT.json]``: speed benchmarks (numbers to report, never test asserts).
 
-* ``soak``: the sea bag looped through the whole graph at camera rate (times ``--rate``) for
-  ``--minutes``: each node's memory after a warm-up and at the end, frames dropped per output
-  topic, latency from the frame's publication to its /waves/tracks (median, p99), and the rate
-  and largest gaps of /waves/tracks as a consumer gets it (predictions between frames included);
+* ``soak``: the sea bag looped through the whole graph at camera rate for ``--minutes``: each
+  node's memory after a warm-up and at the end, frames dropped per output topic, latency from
+  the frame's publication to its /waves/tracks (median, p99), and the rate and largest gaps of
+  /waves/tracks as a consumer gets it (predictions between frames included);
 * ``sim``: simulator stereo pairs per second at 640x360 (key ``pairs_per_s``);
 * ``waves``: wave-line detector and tracker time per frame at 640x360 (``detector_ms``,
   ``tracker_ms``) on the frames of ``bags/sea`` (disparity and confidence computed first by the
@@ -233,7 +233,7 @@ def bench_soak(args) -> dict:
             next_sample[0] = elapsed + 5.0
 
     print(f'soak: looping {bag} through the graph for {minutes:g} min', file=sys.stderr)
-    run_graph(str(bag), work / 'out', graph=load_graph(), loop_for_s=minutes * 60.0, rate=args.rate,
+    run_graph(str(bag), work / 'out', graph=load_graph(), loop_for_s=minutes * 60.0,
               keep_inputs=['/stereo/left/camera_info'], monitor=monitor, progress=False, log_dir=work / 'logs',
               input_queue_depth=None)   # the live queues: a soak measures drops and latency as on the boat
     published: list[tuple[int, int]] = []          # (receive ns, stamp ns) of each input frame
@@ -241,6 +241,7 @@ def bench_soak(args) -> dict:
     latencies = []
     last_input: dict[int, int] = {}
     track_times: list[int] = []   # receive ns of every /waves/tracks message, predicted ones too
+    n_predicted = 0
     for conn, t, data in open_bag(work / 'out').messages():
         counts[conn.topic] = counts.get(conn.topic, 0) + 1
         if conn.topic == '/stereo/left/camera_info':
@@ -251,12 +252,12 @@ def bench_soak(args) -> dict:
             m = deserialize_message(bytes(data), TrackedWaveArray)
             track_times.append(t)
             if m.predicted:
-                counts['predicted'] = counts.get('predicted', 0) + 1
+                n_predicted += 1
                 continue   # not a frame's: neither a frame received nor a latency
             t_in = last_input.get(stamp_ns(m.header.stamp))
             if t_in is not None and t >= t_in:
                 latencies.append((t - t_in) / 1e6)
-    counts['/waves/tracks'] = counts.get('/waves/tracks', 0) - counts.get('predicted', 0)
+    counts['/waves/tracks'] = counts.get('/waves/tracks', 0) - n_predicted
     gaps = np.diff(np.sort(track_times)) / 1e6 if len(track_times) > 1 else np.zeros(0)
     frames = counts.get('/stereo/left/camera_info', 0)
     warm = 15.0
@@ -270,7 +271,7 @@ def bench_soak(args) -> dict:
            'latency_ms_median': float(np.median(latencies)) if latencies else float('nan'),
            'latency_ms_p99': float(np.percentile(latencies, 99)) if latencies else float('nan'),
            # /waves/tracks as a consumer gets it, predictions between frames included
-           'tracks_predicted': counts.get('predicted', 0),
+           'tracks_predicted': n_predicted,
            'tracks_rate_hz': (float((len(track_times) - 1) / ((track_times[-1] - track_times[0]) / 1e9))
                               if len(track_times) > 1 and track_times[-1] > track_times[0] else float('nan')),
            'tracks_gap_ms_p99': float(np.percentile(gaps, 99)) if gaps.size else float('nan'),
@@ -297,11 +298,7 @@ def main(argv: list[str]) -> int:
     parser.add_argument('--json', type=Path, help='write the numbers as JSON')
     parser.add_argument('--frames', type=int, default=0, help='frames to time (default per benchmark)')
     parser.add_argument('--minutes', type=float, default=10.0, help='soak: how long to loop the sea bag')
-    parser.add_argument('--rate', type=float, default=1.0,
-                        help='soak: playback speed factor (0.4: the 10 Hz bag as a 4 Hz camera)')
     args = parser.parse_args(argv)
-    if not args.rate > 0:
-        raise ValueError(f'--rate must be > 0, got {args.rate}')
     import os
 
     out = BENCHES[args.what](args)

@@ -84,7 +84,8 @@ def sea_figures(run_bag: Path, input_bag: Path, out_dir: Path, camera_imu: tuple
     run = read_topics(run_bag, ['/waves/tracks', '/waves/lines', '/horizon', '/stereo/disparity',
                                 '/stereo/confidence', '/truth/waves'])
     imu = read_topics(input_bag, ['/imu/data'])['/imu/data']
-    tracks, truths = run['/waves/tracks'], run['/truth/waves']
+    truths = run['/truth/waves']
+    tracks = [m for m in run['/waves/tracks'] if not m.predicted]   # one message per frame
     s.n_frames = len(run['/stereo/disparity'])
     s.n_tracks_confirmed = len({t.id for m in tracks for t in m.tracks if t.confirmed})
     if tracks and tracks[-1].has_next_impact:

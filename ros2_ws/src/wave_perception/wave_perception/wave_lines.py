@@ -64,7 +64,7 @@ Pipeline of :meth:`WaveLineDetector.detect`:
    0.12 -> 0.22; 0.68 -> 0.70 s on common samples) and id switches from 94 to 160; the wide
    rig's median at 5 s from 0.61 to 0.53 s (coverage 0.52 -> 0.59), at 2 s from 0.59 to 0.66 s.
    On an exact disparity map (no matcher) read at 0.
-   The band (``disparity_band_px``, 2-6 px) trades the TTI coverage of the 12 cm rig against its
+   The band (``disparity_band_px``, 2-6 px; these numbers with the fit read on the line) trades the TTI coverage of the 12 cm rig against its
    accuracy at 3 s and the wide rig's at 5 s: 4-12 px brought the lines' range bias from +5 % to
    +3 % and the share of 2 s waves a track reports from about 0.3 to about 0.8 (fifteen 30 s
    scenes at 0.5 m, in two pools of 7 and 8: 0.28 / 0.33 -> 0.79 / 0.84; median error at 2 s
@@ -431,8 +431,8 @@ class WaveLineParams:
         if not 0 <= b0 <= b1:
             raise ValueError(f"params: disparity_band_px must satisfy 0 <= lo <= hi, got {self.disparity_band_px}")
         if not 0 <= self.disparity_read_px <= b1:
-            raise ValueError(f"params: disparity_read_px must lie in [0, {b1}] (within the band), got "
-                             f"{self.disparity_read_px}")
+            raise ValueError(f"params: disparity_read_px must lie in [0, {b1}] (no farther below the line "
+                             f"than the band reaches), got {self.disparity_read_px}")
 
 
 # --------------------------------------------------------------------------- helpers
@@ -835,8 +835,9 @@ class WaveLineDetector:
 
     def _ranges(self, lines: list[DetectedLine], camera: CameraModel, roll: float, pitch: float,
                 att_std: float, dmap: np.ndarray | None, heave: float = 0.0) -> None:
-        """Range, range_std, bearing and range_source of each line's midpoint (see the module
-        docstring), in place; all lines in one pass of the camera geometry."""
+        """Range, range_std, bearing and range_source of each line's midpoint (from disparity: of
+        the point disparity_read_px below it; see the module docstring), in place; all lines in
+        one pass of the camera geometry."""
         if not lines:
             return
         p = self.params

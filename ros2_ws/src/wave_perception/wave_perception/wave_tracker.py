@@ -224,7 +224,8 @@ class TrackState:
 
 @dataclass
 class TrackSnapshot:
-    """All tracks at one capture time; fields as TrackedWaveArray.msg (header.stamp = stamp_s)."""
+    """All tracks at one capture time (or, predicted, at one time between captures); fields as
+    TrackedWaveArray.msg (header.stamp = stamp_s)."""
 
     stamp_s: float | None
     reference: int
@@ -235,7 +236,8 @@ class TrackSnapshot:
     next_time_to_impact_std: float = _INF
     dropped: bool = False  # True if this call's frame was dropped (out of order)
     dropped_frames: int = 0  # total frames dropped so far
-    predicted: bool = False  # True: no new frame; the latest frame's tracks predicted to stamp_s
+    predicted: bool = False  # True: no new frame; the latest frame's tracks predicted to stamp_s (then
+    #   stamp_s is the prediction's time, not a capture time)
 
 
 class _Track:
@@ -262,6 +264,13 @@ class _Track:
             s = sorted(self.heights)  # a few values: cheaper than np.median
             n = len(s)
             self.height = 0.5 * (s[(n - 1) // 2] + s[n // 2])
+
+
+def _checked_stamp(stamp_s) -> float:
+    """stamp_s as float seconds; ValueError unless it is a finite number."""
+    if not isinstance(stamp_s, (int, float, np.floating, np.integer)) or not math.isfinite(stamp_s):
+        raise ValueError(f"stamp_s: must be a finite number of seconds, got {stamp_s!r}")
+    return float(stamp_s)
 
 
 def _transition(dt: float, accel_psd: float) -> tuple[np.ndarray, np.ndarray]:
@@ -295,9 +304,7 @@ class WaveTracker:
     def update(self, stamp_s: float, measurements: Iterable) -> TrackSnapshot:
         """Advance to capture time stamp_s (s) with this frame's measurements (WaveMeasurement, or
         anything with range/range_std/bearing/size_class/occlusion_area); returns the snapshot."""
-        if not isinstance(stamp_s, (int, float, np.floating, np.integer)) or not math.isfinite(stamp_s):
-            raise ValueError(f"stamp_s: must be a finite number of seconds, got {stamp_s!r}")
-        stamp_s = float(stamp_s)
+        stamp_s = _checked_stamp(stamp_s)
         p = self.params
         if self._last is not None and stamp_s <= self._last:
             self.dropped_frames += 1
@@ -394,14 +401,13 @@ class WaveTracker:
         no track confirmed or deleted, and the next frame is tracked as if this call never
         happened.  For publishing between frames (a camera slower than the consumer's rate, or a
         dropped frame); ``predicted`` is True in the result."""
-        if not isinstance(stamp_s, (int, float, np.floating, np.integer)) or not math.isfinite(stamp_s):
-            raise ValueError(f"stamp_s: must be a finite number of seconds, got {stamp_s!r}")
+        stamp_s = _checked_stamp(stamp_s)
         if self._last is None:
             raise ValueError("predict: no frame tracked yet")
-        dt = float(stamp_s) - self._last
+        dt = stamp_s - self._last
         if dt < 0:
             raise ValueError(f"predict: stamp_s {stamp_s} is before the latest frame ({self._last})")
-        snap = self._make_snapshot(float(stamp_s), dt)
+        snap = self._make_snapshot(stamp_s, dt)
         snap.predicted = True
         return snap
 
@@ -430,7 +436,8 @@ class WaveTracker:
                             height=t.height, first_seen=t.first_seen, age=stamp_s - t.first_seen, hits=t.hits,
                             misses=t.misses)
             snap.tracks.append(st)
-            if t.confirmed and c > 0 and (best is None or tti < best.time_to_impact):
+            # a crest at or behind the bow (r <= 0, coasting on misses) has arrived: not the next impact
+            if t.confirmed and c > 0 and r > 0 and (best is None or tti < best.time_to_impact):
                 best = st
         if best is not None:
             snap.has_next_impact = True
@@ -446,37 +453,59 @@ class WaveTracker:
 
 
 class PredictionSchedule:
-    """When to publish a prediction between frames, so that tracks go out at least ``min_rate_hz``
-    while frames keep coming: a prediction is due once 1 / min_rate_hz s have passed since the
-    last message (frame or prediction), as long as the last frame came at most
-    ``max_prediction_s`` ago.  Times are the caller's clock (s, receipt time); the predicted stamp
-    is the last frame's capture stamp plus the time since its receipt, so predictions keep the
-    capture-time base of the frames.  min_rate_hz 0 turns predictions off."""
+    """When to publish the tracks predicted between two frames, and to which stamp, so that a
+    camera slower than ``min_rate_hz`` still gives tracks at that rate.
 
-    def __init__(self, min_rate_hz: float, max_prediction_s: float):
+    Integer nanoseconds throughout (stamps near 1.7e18 ns: float seconds would round them).
+    Predicted stamps are the last frame's capture stamp plus whole periods (1 / min_rate_hz), and
+    each is due once as much time has passed on the caller's clock since that frame arrived, so a
+    prediction keeps the frame's latency.  Stamps are kept before the next frame's: a period is
+    predicted only if it ends at least 5 % of the camera's frame interval (the median of the last
+    stamp differences) before the next frame is expected, or once that frame is half an interval
+    overdue (a dropped frame; if it still comes, later still, its stamp is earlier than the
+    predictions before it).  A camera at min_rate_hz or faster gets none.  Nothing is predicted
+    more than ``max_prediction_s`` past the last frame, nor before two frames have given an
+    interval.  min_rate_hz 0 turns predictions off."""
+
+    def __init__(self, min_rate_hz: float, max_prediction_s: float, history: int = 8):
         if not (math.isfinite(min_rate_hz) and min_rate_hz >= 0 and math.isfinite(max_prediction_s)
                 and max_prediction_s > 0):
             raise ValueError(f"prediction schedule: need min_rate_hz >= 0 and max_prediction_s > 0, got "
                              f"{min_rate_hz}, {max_prediction_s}")
-        self.period_s = 1.0 / min_rate_hz if min_rate_hz > 0 else _INF
-        self.max_prediction_s = max_prediction_s
-        self._frame: tuple[float, float] | None = None  # (receipt time, capture stamp) of the last frame
-        self._last_sent = -_INF
+        self.period_ns = round(1e9 / min_rate_hz) if min_rate_hz > 0 else 0
+        self.max_prediction_ns = round(max_prediction_s * 1e9)
+        self._intervals: deque[int] = deque(maxlen=history)
+        self._frame: tuple[int, int] | None = None  # (arrival on the caller's clock, capture stamp), ns
+        self._periods = 0  # periods predicted since that frame
 
-    def frame(self, now_s: float, stamp_s: float) -> None:
-        """A frame's tracks went out at now_s; its capture stamp is stamp_s."""
-        self._frame = (now_s, stamp_s)
-        self._last_sent = now_s
+    def frame(self, now_ns: int, stamp_ns: int) -> None:
+        """A frame with capture stamp stamp_ns (ns) was tracked and published at now_ns."""
+        if self._frame is not None and stamp_ns > self._frame[1]:
+            self._intervals.append(stamp_ns - self._frame[1])
+        self._frame = (int(now_ns), int(stamp_ns))
+        self._periods = 0
 
-    def due(self, now_s: float) -> float | None:
-        """The stamp (s) to predict to and publish now, or None; a returned stamp counts as sent."""
-        if self._frame is None or now_s - self._last_sent < self.period_s:
+    def frame_interval_ns(self) -> int | None:
+        """Median of the recent frame intervals (ns), None before two frames."""
+        if not self._intervals:
             return None
-        since_frame = now_s - self._frame[0]
-        if not 0 <= since_frame <= self.max_prediction_s:
+        s = sorted(self._intervals)
+        return s[len(s) // 2]
+
+    def due(self, now_ns: int) -> int | None:
+        """The stamp (ns) to predict to and publish now, or None; a returned stamp counts as sent."""
+        interval = self.frame_interval_ns()
+        if not self.period_ns or self._frame is None or interval is None:
             return None
-        self._last_sent = now_s
-        return self._frame[1] + since_frame
+        arrived, stamp = self._frame
+        offset = (self._periods + 1) * self.period_ns
+        since = now_ns - arrived
+        if offset > self.max_prediction_ns or since < offset:
+            return None
+        if offset > interval - interval // 20 and 2 * since < 3 * interval:
+            return None  # the next frame is due before this stamp: wait for it
+        self._periods += 1
+        return stamp + offset
 
 
 def benchmark(n_frames: int = 200, n_waves: int = 4, n_clutter: int = 3, seed: int = 0) -> dict:

@@ -6,14 +6,16 @@ Subscribes to ``waves/lines``; for every line array publishes ``waves/tracks``
 deviations, size class, age, hits) and the next impact. A frame out of order is dropped and
 counted, never tracked.
 
-Between frames the tracks still go out at least ``min_publish_rate_hz`` (10 Hz): when no line
-array has come for 1 / min_publish_rate_hz s, the latest frame's tracks are predicted to the
-latest stamp plus the time since its arrival and published with ``predicted`` true (a camera
-slower than the consumer's rate, or a frame the detector dropped). The prediction never changes
-the tracker. Predictions stop ``max_prediction_s`` after the last frame, so a consumer's
-staleness watchdog sees the camera go. Time is the node's clock (``use_sim_time`` in replays
-with ``/clock``); ``./wave run`` replays, which run on the wall clock at any rate and with deep
-queues, turn predictions off.
+Between the frames of a camera slower than ``min_publish_rate_hz`` (10 Hz), or across a frame
+the detector dropped, the latest frame's tracks are predicted (constant velocity) to its capture
+stamp plus whole periods of 1 / min_publish_rate_hz and published with ``predicted`` true, each
+as long after the frame's arrival as its stamp is after the frame's (one timer tick, a fifth of
+the period, late at most). A predicted stamp always lies before the next frame's expected
+stamp (wave_tracker.PredictionSchedule). The prediction never changes the tracker. Predictions
+stop ``max_prediction_s`` after the last frame's stamp; a consumer's staleness watchdog should
+look at the newest message with ``predicted`` false. Time is the node's clock (``use_sim_time``
+follows ``/clock``). ``./wave run``'s lossless replays turn predictions off (their outputs stay
+one message per frame).
 """
 from __future__ import annotations
 
@@ -25,7 +27,8 @@ from rclpy.node import Node
 from std_msgs.msg import Header
 from wave_stereo_msgs.msg import TrackedWave, TrackedWaveArray, WaveLineArray
 
-from wave_perception.rosutil import InputDrops, declare_parameters_from, run_node, stage_qos, time_from_ns
+from wave_perception.rosutil import (InputDrops, declare_parameters_from, run_node, stage_qos, stamp_ns,
+                                     time_from_ns)
 from wave_perception.wave_tracker import (PredictionSchedule, TrackerParams, TrackSnapshot, WaveTracker,
                                           measurements_from_lines)
 
@@ -44,10 +47,10 @@ class WaveTrackerNode(Node):
         self.params.validate()
         self.tracker = WaveTracker(self.params)
         rate = self.declare_parameter('min_publish_rate_hz', 10.0, ParameterDescriptor(
-            description='Hz, tracks go out at least this often between frames, predicted (predicted: '
-                        'true); 0 = only on frames')).value
+            description='Hz, between the frames of a slower camera the tracks are predicted at this '
+                        'rate (predicted: true); 0 = only on frames')).value
         max_prediction = self.declare_parameter('max_prediction_s', 0.5, ParameterDescriptor(
-            description='s, no prediction later than this after the last frame')).value
+            description='s, no prediction stamped later than this after the last frame')).value
         self.schedule = PredictionSchedule(float(rate), float(max_prediction))
         self.reference = 0  # of the latest line array: predictions carry it on
         self.drops = InputDrops(self)
@@ -55,26 +58,26 @@ class WaveTrackerNode(Node):
         self.create_subscription(WaveLineArray, 'waves/lines', self._on_lines, qos)
         self.pub = self.create_publisher(TrackedWaveArray, 'waves/tracks', qos)
         if rate > 0:
-            self.create_timer(0.2 / rate, lambda: self._predict(self._now_s()))
+            self.create_timer(0.2 / rate, lambda: self._predict(self._now_ns()))
 
-    def _now_s(self) -> float:
-        return self.get_clock().now().nanoseconds * 1e-9
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
 
-    def _on_lines(self, msg: WaveLineArray, now_s: float | None = None) -> None:
-        stamp_s = msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9
-        snap = self.tracker.update(stamp_s, measurements_from_lines(msg.lines))
+    def _on_lines(self, msg: WaveLineArray, now_ns: int | None = None) -> None:
+        stamp = stamp_ns(msg.header.stamp)
+        snap = self.tracker.update(stamp * 1e-9, measurements_from_lines(msg.lines))
         if snap.dropped:
             self.drops.drop('waves/lines', 'frame out of order (stamp not newer than the last)')
             return
         self.reference = int(msg.reference)
-        self.schedule.frame(self._now_s() if now_s is None else now_s, stamp_s)
+        self.schedule.frame(self._now_ns() if now_ns is None else now_ns, stamp)
         self._publish(snap, msg.header.stamp)
 
-    def _predict(self, now_s: float) -> None:
-        """Publish the tracks predicted to now if the schedule says one is due."""
-        stamp_s = self.schedule.due(now_s)
-        if stamp_s is not None:
-            self._publish(self.tracker.predict(stamp_s), time_from_ns(round(stamp_s * 1e9)))
+    def _predict(self, now_ns: int) -> None:
+        """Publish the tracks predicted to the schedule's next stamp if one is due at now_ns."""
+        stamp = self.schedule.due(now_ns)
+        if stamp is not None:
+            self._publish(self.tracker.predict(stamp * 1e-9), time_from_ns(stamp))
 
     def _publish(self, snap: TrackSnapshot, stamp) -> None:
         out = TrackedWaveArray(header=Header(stamp=stamp, frame_id='base_link'), predicted=bool(snap.predicted),

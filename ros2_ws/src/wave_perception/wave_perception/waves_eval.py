@@ -794,7 +794,7 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool,
 
     tracks = pool.tracks
     for stamp, msg in sorted(data["/waves/tracks"].items()):
-        if stamp not in truth:
+        if stamp not in truth or msg.predicted:   # a prediction between frames has no truth of its own
             continue
         trk = [Track(int(t.id), bool(t.confirmed), float(t.range), float(t.bearing), float(t.closing_speed),
                      float(t.time_to_impact), float(t.time_to_impact_std), float(t.height)) for t in msg.tracks]

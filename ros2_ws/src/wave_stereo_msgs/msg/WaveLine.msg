@@ -23,6 +23,7 @@ float32 rho                # px, Hough normal distance of the line from the imag
 float32 theta              # rad, Hough normal angle from the image +u axis towards +v, in [0, pi)
 
 float32 range              # m, horizontal distance from the camera to the line's midpoint on the sea plane
+                           #   (from disparity: of the point the detector's disparity_read_px, 1 px, below it)
 float32 range_std          # m, one standard deviation of range (NaN if unknown)
 float32 bearing            # rad, direction of the line's midpoint in base_link, 0 = ahead, positive to port (left)
 uint8 range_source         # one of RANGE_*

@@ -10,6 +10,8 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
+import pytest
+
 from wave_perception.domains import acquire_domain_id
 
 #: the team's shared folder (design, seeds, real data): beside the repo, as CI lays it out
@@ -22,3 +24,13 @@ def pytest_configure(config):
     os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
     os.environ.pop('ROS_STATIC_PEERS', None)
     os.environ.setdefault('RMW_IMPLEMENTATION', 'rmw_fastrtps_cpp')
+
+
+@pytest.fixture(scope='module')
+def ros():
+    """rclpy initialised for the tests of one module (nodes built and called directly)."""
+    import rclpy
+
+    rclpy.init()
+    yield
+    rclpy.try_shutdown()

@@ -9,7 +9,6 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
 from builtin_interfaces.msg import Time
 from sensor_msgs.msg import CameraInfo
@@ -20,13 +19,6 @@ from horizon_imu.horizon_node import HorizonNode
 from wave_perception.image_msgs import array_to_image
 
 DATA = Path(os.environ['WAVE_SHARED']) / 'data' / 'horizon_ir'
-
-
-@pytest.fixture(scope='module')
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
 
 
 def _truth(n: int):

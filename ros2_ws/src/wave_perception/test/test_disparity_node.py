@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
@@ -13,13 +12,6 @@ from wave_perception.image_msgs import array_to_image, image_to_array
 from wave_perception.stereo import rectified_camera_pair
 
 FX, B, W, H = 400.0, 0.12, 320, 180
-
-
-@pytest.fixture(scope='module')
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
 
 
 def _texture(seed: int, w: int, h: int) -> np.ndarray:

@@ -12,7 +12,6 @@ import os
 import cv2
 import numpy as np
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
 
 from wave_perception.calibration import CameraCalibration, write_camera_yaml
@@ -34,13 +33,6 @@ from wave_perception.stereo_source import (
 
 W, H, FPS, N = 160, 120, 10.0, 12   # per-camera size (px), video rate (Hz), frames per test video
 PERIOD_NS = 100_000_000
-
-
-@pytest.fixture(scope='module')
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
 
 
 class FakeTime:

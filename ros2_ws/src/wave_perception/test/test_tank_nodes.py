@@ -5,7 +5,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-import rclpy
 import yaml
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
@@ -16,13 +15,6 @@ from wave_perception.bagio import open_bag
 from wave_perception.tank_nodes import TankMarkersNode
 
 BAG = Path(__file__).resolve().parents[4] / 'bags' / 'tank'
-
-
-@pytest.fixture(scope='module')
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
 
 
 @pytest.fixture(scope='module')

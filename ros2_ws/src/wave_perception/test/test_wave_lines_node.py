@@ -5,8 +5,6 @@ from __future__ import annotations
 import time
 
 import numpy as np
-import pytest
-import rclpy
 from builtin_interfaces.msg import Time
 from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, Imu
@@ -18,13 +16,6 @@ from wave_perception.image_msgs import array_to_image
 from wave_perception.wave_lines_node import WaveLinesNode
 
 W, H, FX, B = 320, 180, 220.0, 0.12
-
-
-@pytest.fixture
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
 
 
 def _node(**params) -> tuple[WaveLinesNode, list]:

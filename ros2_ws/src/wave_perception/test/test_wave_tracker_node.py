@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-import rclpy
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 from wave_stereo_msgs.msg import WaveLine, WaveLineArray
@@ -17,13 +16,6 @@ from wave_perception.wave_tracker_node import WaveTrackerNode
 SPEED = 5.0   # m/s, closing speed of the scripted wave
 LATENCY_NS = 30_000_000   # capture -> line array at the tracker
 MS = 1_000_000
-
-
-@pytest.fixture
-def ros():
-    rclpy.init()
-    yield
-    rclpy.try_shutdown()
 
 
 def _node(**params) -> tuple[WaveTrackerNode, list]:

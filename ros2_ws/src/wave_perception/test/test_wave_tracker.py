@@ -164,24 +164,59 @@ def test_real_wave_in_clutter_is_confirmed_alone():
     assert conf[0].bearing == pytest.approx(0.2) and conf[0].closing_speed == pytest.approx(C_PHASE, abs=0.7)
 
 
-def test_waves_known_to_be_low_are_not_confirmed():
+def test_lines_known_to_be_low_are_not_tracked():
     # the same approaching crest, its lines reporting a crest height of 1 cm (a calm sea's
-    # ripples), 20 cm, or none: only the low one stays tentative with min_height_m 4 cm
+    # ripples), 20 cm, or none: with min_line_height_m 4 cm the low one is never tracked
     ts, _, z, sig = approaching(r0=60.0, t_end=6.0)
-    params = TrackerParams(meas_noise="line", min_height_m=0.04, height_history=5)
+    params = TrackerParams(meas_noise="line", min_line_height_m=0.04, height_history=5)
     rng = np.random.default_rng(1)
-    for height, confirmed in ((0.01, False), (0.2, True), (math.nan, True)):
+    for height, tracked in ((0.01, False), (0.2, True), (math.nan, True)):
         trk = WaveTracker(params)
         heights = height + rng.normal(0.0, 0.01, ts.size)
         for t, zz, s, hh in zip(ts, z, sig, heights):
             snap = trk.update(t, [WaveMeasurement(zz, s, 0.0, crest_height=float(hh))])
+        assert trk.low_measurements == int((heights < 0.04).sum()), height
+        if not tracked:
+            assert trk.low_measurements == ts.size and snap.tracks == [] and not snap.has_next_impact
+            continue
         track = max(snap.tracks, key=lambda tr: tr.hits)
-        assert track.confirmed is confirmed, height
-        assert snap.has_next_impact is confirmed
+        assert track.confirmed and snap.has_next_impact
         if math.isfinite(height):
             assert track.height == pytest.approx(float(np.median(heights[-5:])))
         else:
             assert math.isnan(track.height)
+
+
+def test_small_crest_behind_a_wave_does_not_pull_its_track():
+    # a 25 cm crest closing at the phase speed, detected in 70 % of the frames, and a 3 cm crest
+    # riding 1.5 m behind it that the detector reports in every frame (a wave's back, seen from
+    # above): the wave's track must keep the wave's range and speed, not hop back onto the
+    # small crest whenever the wave's own line is missed
+    ts, r_true, z, sig = approaching(r0=40.0, t_end=5.0, rel_noise=0.02)
+    rng = np.random.default_rng(7)
+    seen = rng.random(ts.size) < 0.7
+
+    def run(params):
+        trk = WaveTracker(params)
+        speeds = []
+        for t, r, zz, s, ok in zip(ts, r_true, z, sig, seen):
+            lines = [WaveMeasurement(r + 1.5 + s * rng.normal(), s, 0.0, crest_height=0.03)]
+            if ok:
+                lines.append(WaveMeasurement(zz, s, 0.0, crest_height=0.25))
+            snap = trk.update(t, lines)
+            conf = [tr for tr in snap.tracks if tr.confirmed]
+            if conf and t >= 2.0:
+                near = min(conf, key=lambda tr: abs(tr.range - r))
+                speeds.append((near.closing_speed, near.range - r))
+        return np.array(speeds)
+
+    filtered = run(TrackerParams(meas_noise="line"))
+    assert filtered.shape[0] == int((ts >= 2.0).sum())  # tracked throughout
+    speed_err, range_err = np.abs(filtered[:, 0] - C_PHASE), np.abs(filtered[:, 1])
+    assert np.median(speed_err) < 0.5 and np.median(range_err) < 0.3 and np.max(range_err) < 1.0
+    unfiltered = run(TrackerParams(meas_noise="line", min_line_height_m=0.0))
+    # without the height filter, the small crest's lines move the wave's track (the defect)
+    assert np.max(np.abs(unfiltered[:, 1])) > 1.0 and np.median(np.abs(unfiltered[:, 0] - C_PHASE)) > 0.4
 
 
 def test_lines_beyond_the_rigs_range_precision_are_not_tracked():
@@ -335,12 +370,12 @@ def test_detector_and_tracker_end_to_end_on_an_approaching_crest():
     v, u = np.mgrid[0:H, 0:W].astype(np.float64)
     base = (CAM.fx * CAM.baseline / CAM.camera_height) * (v - CAM.cy) / CAM.fy  # level camera
     base[base <= 0] = np.nan
-    # the hole is cut into a flat sea: a crest without relief, so the height gate is off here
-    # (and with it on, this "wave" of height 0 is never confirmed)
+    # the hole is cut into a flat sea: a crest without relief, so the height filter is off here
+    # (and with it on, the lines of this "wave" of height 0 are never tracked)
     # an exact map (no matcher): its disparity is read at the boundary itself (the default reads
     # 1 px below, where a matcher's disparity is right)
     det = WaveLineDetector(WaveLineParams(disparity_read_px=0.0))
-    trk, gated = WaveTracker(TrackerParams(min_height_m=0.0)), WaveTracker()
+    trk, gated = WaveTracker(TrackerParams(min_line_height_m=0.0)), WaveTracker()
     r0 = 30.0
     for k in range(36):
         t = 0.1 * k

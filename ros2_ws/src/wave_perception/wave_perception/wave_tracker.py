@@ -24,6 +24,24 @@ scenes, 102 s: id switches 107 -> 53 (fewer on every scene), median TTI error at
 (p90 0.70 -> 1.28 s, 71 -> 72 samples from ~14 waves: the medians are uncertain; 0.12 gave 0.31 s,
 0.2 0.41 s); samples at 3 s 23 -> 8.  The 1.1 m rig's lines stay below 4 % out to 50 m.
 
+Lines whose crest height is known and below ``min_line_height_m`` (6 cm) are not tracked either
+(they stay on /waves/lines); a line without a height (no disparity in front of it) is kept.  A
+calm sea's ripples are real crests but no threat, and on a 0.5 m sea the small crests riding on a
+wave's back, 1-2 m behind its crest, gave lines that pulled the wave's track back and forth
+between the two (tracks "wandering" for seconds at a closing speed near 0).  The line heights are
+low readings of their crests' (0.09-0.15 m for 0.21-0.28 m crests, wave_lines), so the threshold
+sits well below the 0.1 m of the smallest waves that matter.  Against the earlier rule (a track
+whose median line height was below 5 cm was not confirmed), through the graph (``./wave run``,
+one pooled ``./wave eval waves``), fifteen 30 s scenes (12 cm rig at 0.5 m, Hs 0.3 m): median TTI
+error at 2 s 0.27 -> 0.30 s (95 % interval 0.23-0.32 -> 0.25-0.36 s) with the share of the 2 s
+waves a track reports 0.55 -> 0.68 (offline, on the samples both rules report: 0.29 -> 0.28 s;
+the newly reported samples are harder ones, 0.36 s); at 3 s 0.97 -> 0.63 s (share 0.23 -> 0.35);
+id switches 152 -> 136; confirmed tracks never near a truth wave 233 -> 201.  Wide rig (1.1 m at
+2 m, 4 x 60 s): at 5 s 0.53 -> 0.53 s (share 0.59 -> 0.51, p90 1.7 -> 1.4 s), at 1 / 2 / 3 s
+0.37 / 0.66 / 0.60 -> 0.36 / 0.70 / 0.57 s, id switches 243 -> 226.  Calm sea: no confirmed
+track either way.  Offline, 0.05-0.08 m gave 0.27-0.31 s at 2 s and 0.38-0.57 s at 3 s; 0.04 m
+0.69 s at 3 s.
+
 Each frame: predict every track to the frame's capture time, gate (Mahalanobis distance of the
 range innovation <= ``gate_sigmas`` and |innovation| <= ``gate_max_m`` and bearing difference
 <= ``bearing_gate_rad``), assign optimally (scipy.optimize.linear_sum_assignment on the negative
@@ -40,14 +58,7 @@ at least ``confirm_hits`` hits and its closing-speed std is below both ``confirm
 ``confirm_speed_rel`` x max(|closing speed|, ``confirm_speed_floor``): a time to impact must mean
 something (on simulated 3-30 s scenes, without the relative test the median TTI error at 2 s was
 0.30 s with a p90 of 1.0 s and 29 id switches; with it 0.21 s, 0.93 s and 10, for 20 % fewer
-samples).  A track whose height (the median of its last ``height_history`` known line heights) is
-known and below ``min_height_m`` is not confirmed: a calm sea's ripples are real crests, tracked
-like any other, but no threat (calm 20 s scene, Hs 2 cm: 4 confirmed tracks without the test, 0
-with 0.05 m, and with 0.03-0.06 m in a first version of the height kernel; fifteen 30 s scenes
-at Hs 0.3 m with 0.05 m: confirmed tracks 597 -> 507, id switches 103 -> 94, median TTI error at
-2 s 0.28 s either way, coverage at 2 s 0.33 -> 0.30; the wide rig's TTI at 5 s unchanged,
-0.61 s).  A track whose lines never had a height (no disparity in front of them) is not held
-back.  A tentative track is deleted when L < ``delete_llr``.  Random lines rarely fall near the
+samples).  A tentative track is deleted when L < ``delete_llr``.  Random lines rarely fall near the
 predicted range and bearing, so their score falls while a wave's rises.  A
 confirmed track is deleted after more than ``max_misses`` consecutive misses.
 Ids count up from 1 and are never reused.  A frame whose stamp is not newer than the last one is
@@ -172,7 +183,7 @@ class TrackerParams:
     confirm_speed_rel: float = 0.25  # a track is confirmed only once its speed std is <= this x max(|speed|, floor)
     confirm_speed_floor: float = 4.0  # m/s, the floor of that relative test (0.25 x 4 = 1 m/s for slow crests)
     max_misses: int = 3  # confirmed track deleted after more consecutive misses than this
-    min_height_m: float = 0.05  # m, a track whose height is known and lower is not confirmed; 0 = off
+    min_line_height_m: float = 0.06  # m, lines whose crest height is known and lower are not tracked; 0 = off
     height_history: int = 10  # the track's height is the median of its last this many known line heights
     reference: str = "horizon"  # 'horizon' | 'imu' | 'none' (reported in the snapshot)
 
@@ -189,9 +200,9 @@ class TrackerParams:
             raise ValueError(f"tracker params: meas_noise must be 'line' or 'fraction', got {self.meas_noise!r}")
         if self.reference not in REFERENCES:
             raise ValueError(f"tracker params: reference must be one of {sorted(REFERENCES)}, got {self.reference!r}")
-        if not (self.min_height_m >= 0 and self.height_history >= 1):
-            raise ValueError(f"tracker params: need min_height_m >= 0 and height_history >= 1, got "
-                             f"{self.min_height_m}, {self.height_history}")
+        if not (self.min_line_height_m >= 0 and self.height_history >= 1):
+            raise ValueError(f"tracker params: need min_line_height_m >= 0 and height_history >= 1, got "
+                             f"{self.min_line_height_m}, {self.height_history}")
         if self.confirm_hits < 1 or self.max_misses < 0:
             raise ValueError("tracker params: confirm_hits must be >= 1 and max_misses >= 0")
         if not 0.0 < self.detection_prob < 1.0:
@@ -293,6 +304,7 @@ class WaveTracker:
         self.dropped_frames = 0
         self.rejected_measurements = 0
         self.uncertain_measurements = 0  # lines beyond the rig's range precision (max_range_rel_std)
+        self.low_measurements = 0  # lines of crests known to be lower than min_line_height_m
 
     def _r_var(self, m: WaveMeasurement) -> float:
         p = self.params
@@ -325,6 +337,9 @@ class WaveTracker:
                 m = _as_measurement(m)
             if m.range_std > p.max_range_rel_std * r:  # False for NaN (unknown std): kept
                 self.uncertain_measurements += 1
+                continue
+            if m.crest_height < p.min_line_height_m:  # False for NaN (unknown height): kept
+                self.low_measurements += 1
                 continue
             meas.append(m)
         dt = 0.0 if self._last is None else stamp_s - self._last
@@ -368,8 +383,7 @@ class WaveTracker:
                     c_std2 = t.kf.P[1, 1]
                     if (not t.confirmed and t.score >= p.confirm_llr and t.hits >= p.confirm_hits
                             and c_std2 <= p.confirm_speed_std ** 2
-                            and c_std2 <= (p.confirm_speed_rel * max(abs(t.kf.x[1, 0]), p.confirm_speed_floor)) ** 2
-                            and not t.height < p.min_height_m):  # unknown (NaN) height: not held back
+                            and c_std2 <= (p.confirm_speed_rel * max(abs(t.kf.x[1, 0]), p.confirm_speed_floor)) ** 2):
                         t.confirmed = True
                     assigned_t.add(i)
                     assigned_m.add(j)

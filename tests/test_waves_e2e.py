@@ -37,7 +37,7 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     assert m['n_truth_crests'] >= 4 * m['n_frames']  # scored crest pieces within 20 m: 6.8 per frame
 
     # lines (truth: visible crest pieces, prominence >= 0.1 m, >= 15 px, within 20 m): measured
-    # precision 0.941, recall 0.716, median range error 0.088 (30 frames). Before the simulator
+    # precision 0.949, recall 0.716, median range error 0.076 (30 frames). Before the simulator
     # drew near crests on their ridges instead of on ripples metres behind them: 0.961, 0.774,
     # 0.098. The offline disparity detector reproduces the graph's lines
     assert m['precision'] >= 0.75
@@ -57,14 +57,14 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
 
     # tracks: confirmed tracks exist and those on truth waves approach, at the truth's range
     tr = m['tracks']
-    assert tr['n_confirmed_tracks'] >= 2  # measured 4
-    assert tr['n_associated_samples'] >= 5  # measured 8
+    assert tr['n_confirmed_tracks'] >= 2  # measured 5
+    assert tr['n_associated_samples'] >= 5  # measured 21
     assert tr['closing_speed_positive_fraction'] >= 0.8  # measured 1.0
-    assert tr['track_range_abs_error_median_m'] <= 1.5  # m, measured 0.70
+    assert tr['track_range_abs_error_median_m'] <= 1.5  # m, measured 0.27
     # TTI against the simulator's arrival times, over every associated sample of an arriving wave.
     # On this 3 s bag every track is young (a track confirms once its speed is certain, after about
-    # 1 s), so few samples fall into the +-0.25 s bins: measured 8 samples, median 0.18 s (the 1 s
-    # bin 0.40 s); the 30 s scenes of the issue notes measure 0.2-0.4 s at 2 s. (Before the replay
+    # 1 s), so few samples fall into the +-0.25 s bins: measured 21 samples, median 0.32 s (9 in the
+    # 1, 2 and 3 s bins: 0.37, 0.42, 0.17 s); the 30 s scenes of the issue notes measure 0.3 s at 2 s. (Before the replay
     # was lossless, which frames the graph dropped decided between 6 and 10 samples.)
     assert tr['n_tti_samples_all'] >= 4, 'no confirmed track was associated with a truth wave that arrives'
     assert tr['tti_abs_error_median_all_s'] <= 0.6

@@ -64,8 +64,9 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     # TTI against the simulator's arrival times, over every associated sample of an arriving wave.
     # On this 3 s bag every track is young (a track confirms once its speed is certain, after about
     # 1 s), so few samples fall into the +-0.25 s bins: measured 21 samples, median 0.32 s (9 in the
-    # 1, 2 and 3 s bins: 0.37, 0.42, 0.17 s); the 30 s scenes of the issue notes measure 0.3 s at 2 s. (Before the replay
-    # was lossless, which frames the graph dropped decided between 6 and 10 samples.)
+    # 1, 2 and 3 s bins: 0.37, 0.42, 0.17 s); the 30 s scenes of the issue notes measure 0.3 s at
+    # 2 s. (Before the replay was lossless, which frames the graph dropped decided between 6 and 10
+    # samples.)
     assert tr['n_tti_samples_all'] >= 4, 'no confirmed track was associated with a truth wave that arrives'
     assert tr['tti_abs_error_median_all_s'] <= 0.6
     tti = {k: v for k, v in m['tti_abs_error_median_s'].items() if v is not None}

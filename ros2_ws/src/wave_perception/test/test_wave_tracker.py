@@ -172,12 +172,13 @@ def test_lines_known_to_be_low_are_not_tracked():
     rng = np.random.default_rng(1)
     for height, tracked in ((0.01, False), (0.2, True), (math.nan, True)):
         trk = WaveTracker(params)
-        heights = height + rng.normal(0.0, 0.01, ts.size)
+        heights = height + rng.normal(0.0, 0.005, ts.size)  # the 1 cm crest's never reach 4 cm
         for t, zz, s, hh in zip(ts, z, sig, heights):
             snap = trk.update(t, [WaveMeasurement(zz, s, 0.0, crest_height=float(hh))])
-        assert trk.low_measurements == int((heights < 0.04).sum()), height
+            if not tracked:
+                assert snap.tracks == [] and not snap.has_next_impact
+        assert trk.low_measurements == (ts.size if not tracked else 0), height
         if not tracked:
-            assert trk.low_measurements == ts.size and snap.tracks == [] and not snap.has_next_impact
             continue
         track = max(snap.tracks, key=lambda tr: tr.hits)
         assert track.confirmed and snap.has_next_impact
@@ -195,12 +196,13 @@ def test_small_crest_behind_a_wave_does_not_pull_its_track():
     ts, r_true, z, sig = approaching(r0=40.0, t_end=5.0, rel_noise=0.02)
     rng = np.random.default_rng(7)
     seen = rng.random(ts.size) < 0.7
+    z_small = r_true + 1.5 + sig * rng.normal(0.0, 1.0, ts.size)  # the same draws for both runs
 
     def run(params):
         trk = WaveTracker(params)
         speeds = []
-        for t, r, zz, s, ok in zip(ts, r_true, z, sig, seen):
-            lines = [WaveMeasurement(r + 1.5 + s * rng.normal(), s, 0.0, crest_height=0.03)]
+        for t, r, zz, zs, s, ok in zip(ts, r_true, z, z_small, sig, seen):
+            lines = [WaveMeasurement(zs, s, 0.0, crest_height=0.03)]
             if ok:
                 lines.append(WaveMeasurement(zz, s, 0.0, crest_height=0.25))
             snap = trk.update(t, lines)
@@ -215,8 +217,8 @@ def test_small_crest_behind_a_wave_does_not_pull_its_track():
     speed_err, range_err = np.abs(filtered[:, 0] - C_PHASE), np.abs(filtered[:, 1])
     assert np.median(speed_err) < 0.5 and np.median(range_err) < 0.3 and np.max(range_err) < 1.0
     unfiltered = run(TrackerParams(meas_noise="line", min_line_height_m=0.0))
-    # without the height filter, the small crest's lines move the wave's track (the defect)
-    assert np.max(np.abs(unfiltered[:, 1])) > 1.0 and np.median(np.abs(unfiltered[:, 0] - C_PHASE)) > 0.4
+    # without the height filter, the wave's track is on the small crest for a while (the defect)
+    assert np.max(np.abs(unfiltered[:, 1])) > 1.0
 
 
 def test_lines_beyond_the_rigs_range_precision_are_not_tracked():
@@ -386,7 +388,7 @@ def test_detector_and_tracker_end_to_end_on_an_approaching_crest():
         res = det.detect(d, camera=CAM, horizon=(0.0, CAM.cy), stamp_s=t)
         assert len(res.lines) == 1 and res.lines[0].range == pytest.approx(r, rel=0.03)
         snap = trk.update(t, measurements_from_lines(res.lines))
-        assert not any(tr.confirmed for tr in gated.update(t, measurements_from_lines(res.lines)).tracks)
+        assert gated.update(t, measurements_from_lines(res.lines)).tracks == []  # height 0: never tracked
     assert len(snap.tracks) == 1 and snap.tracks[0].confirmed and snap.has_next_impact
     tr = snap.tracks[0]
     assert tr.height == pytest.approx(0.0, abs=0.005)

@@ -83,8 +83,9 @@ Pipeline of :meth:`WaveLineDetector.detect`:
    0.21-0.28 m (the trough in front is partly hidden, the crest's top along the line is not
    straight), a calm sea (Hs 2 cm) 0.016-0.019 m (p90 0.025-0.036 m).  ``min_crest_height_m``
    drops lines known lower; off by default: per line the two overlap (15 scenes, the kernel's
-   first version: 0.03 m gave precision 0.948 against 0.924, recall 0.754 against 0.783); the
-   tracker gates on the median of many (see wave_tracker).
+   first version: 0.03 m gave precision 0.948 against 0.924, recall 0.754 against 0.783).  The
+   tracker instead leaves lines known lower than 6 cm out of its tracks (they are still published;
+   see wave_tracker).
    Score = (fraction of the segment covered by edge pixels) x min(1, length /
    score_full_length_px) x (1 - 0.5 deviation / direction_tol).
    A line shorter than ``min_crest_length_m`` on the sea plane (px length x range / fx) is
@@ -923,12 +924,14 @@ def warm_up(params: WaveLineParams | None = None) -> float:
 def benchmark(width: int = 640, height: int = 360, n_frames: int = 30) -> dict:
     """Per-frame time (ms, median and mean) of the detector and of the tracker on a synthetic
     sea-plane disparity map with three crest holes (level camera at 1 m, 640x360 default)."""
-    from .wave_tracker import WaveTracker, measurements_from_lines  # local: avoid import cycle
+    from .wave_tracker import TrackerParams, WaveTracker, measurements_from_lines  # local: avoid import cycle
 
     cam = CameraModel(fx=500.0, fy=500.0, cx=width / 2.0, cy=height / 2.0, baseline=0.12,
                       camera_height=1.0)
     det = WaveLineDetector()
-    trk = WaveTracker()
+    # the holes are cut into a flat plane: crests of height 0, which the default tracker would not
+    # track (min_line_height_m), and then time nothing
+    trk = WaveTracker(TrackerParams(min_line_height_m=0.0))
     # level camera at 1 m: sea-plane disparity (B/h)(v - cy), horizon at v = cy; three crests
     # approaching (moving down the image) with holes of 8, 16 and 30 px
     sy = height / 360.0

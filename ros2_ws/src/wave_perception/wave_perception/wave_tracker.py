@@ -29,8 +29,9 @@ Lines whose crest height is known and below ``min_line_height_m`` (6 cm) are not
 calm sea's ripples are real crests but no threat, and on a 0.5 m sea the small crests riding on a
 wave's back, 1-2 m behind its crest, gave lines that pulled the wave's track back and forth
 between the two (tracks "wandering" for seconds at a closing speed near 0).  The line heights are
-low readings of their crests' (0.09-0.15 m for 0.21-0.28 m crests, wave_lines), so the threshold
-sits well below the 0.1 m of the smallest waves that matter.  Against the earlier rule (a track
+low readings of their crests' (a median 0.09-0.15 m for 0.21-0.28 m crests, wave_lines), so the
+lines of the smallest waves that are scored (0.1 m) may read below 6 cm and be left out: the
+threshold comes from the sweep below, not from that scale.  Against the earlier rule (a track
 whose median line height was below 5 cm was not confirmed), through the graph (``./wave run``,
 one pooled ``./wave eval waves``), fifteen 30 s scenes (12 cm rig at 0.5 m, Hs 0.3 m): median TTI
 error at 2 s 0.27 -> 0.30 s (95 % interval 0.23-0.32 -> 0.25-0.36 s) with the share of the 2 s

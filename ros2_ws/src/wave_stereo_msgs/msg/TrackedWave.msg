@@ -13,7 +13,7 @@ float32 time_to_impact_std    # s, one standard deviation of time_to_impact (fir
 float32 bearing               # rad, direction of the crest in base_link, 0 = ahead, positive to port
 uint8 size_class              # WaveLine.SIZE_* of the latest associated line
 float32 occlusion_area        # px^2, occlusion-hole area of the latest associated line
-float32 height                # m, trough-to-crest height: median of the latest known line crest_heights; NaN if unknown
+float32 height                # m, trough-to-crest height: median of the known crest_heights of its latest tracked lines; NaN if unknown
 builtin_interfaces/Time first_seen   # capture time of the first line of this track
 float32 age                   # s, time since first_seen
 uint32 hits                   # number of frames with an associated line

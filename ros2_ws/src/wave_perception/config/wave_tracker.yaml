@@ -6,3 +6,4 @@ wave_tracker:
     confirm_hits: 3
     max_misses: 3
     gate_sigmas: 3.5
+    min_line_height_m: 0.06      # m, lines of crests known to be lower are not tracked (0 = track all)

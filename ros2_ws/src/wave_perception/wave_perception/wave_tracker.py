@@ -31,7 +31,10 @@ wave's back, 1-2 m behind its crest, gave lines that pulled the wave's track bac
 between the two (tracks "wandering" for seconds at a closing speed near 0).  The line heights are
 low readings of their crests' (a median 0.09-0.15 m for 0.21-0.28 m crests, wave_lines), so the
 lines of the smallest waves that are scored (0.1 m) may read below 6 cm and be left out: the
-threshold comes from the sweep below, not from that scale.  Against the earlier rule (a track
+threshold comes from the sweep below, not from that scale.  Those waves are still reported more
+often than before, not less (offline, share of the truth waves 0.1-0.15 m high at TTI 1-5 s a
+confirmed track reports: 0.35 -> 0.39; 0.15-0.2 m 0.34 -> 0.36, 0.2-0.3 m 0.38 -> 0.44).  Against
+the earlier rule (a track
 whose median line height was below 5 cm was not confirmed), through the graph (``./wave run``,
 one pooled ``./wave eval waves``), fifteen 30 s scenes (12 cm rig at 0.5 m, Hs 0.3 m): median TTI
 error at 2 s 0.27 -> 0.30 s (95 % interval 0.23-0.32 -> 0.25-0.36 s) with the share of the 2 s

@@ -25,26 +25,24 @@ scenes, 102 s: id switches 107 -> 53 (fewer on every scene), median TTI error at
 0.2 0.41 s); samples at 3 s 23 -> 8.  The 1.1 m rig's lines stay below 4 % out to 50 m.
 
 Lines whose crest height is known and below ``min_line_height_m`` (6 cm) are not tracked either
-(they stay on /waves/lines); a line without a height (no disparity in front of it) is kept.  A
-calm sea's ripples are real crests but no threat, and on a 0.5 m sea the small crests riding on a
-wave's back, 1-2 m behind its crest, gave lines that pulled the wave's track back and forth
-between the two (tracks "wandering" for seconds at a closing speed near 0).  The line heights are
-low readings of their crests' (a median 0.09-0.15 m for 0.21-0.28 m crests, wave_lines), so the
-lines of the smallest waves that are scored (0.1 m) may read below 6 cm and be left out: the
-threshold comes from the sweep below, not from that scale.  Those waves are still reported more
-often than before, not less (offline, share of the truth waves 0.1-0.15 m high at TTI 1-5 s a
-confirmed track reports: 0.35 -> 0.39; 0.15-0.2 m 0.34 -> 0.36, 0.2-0.3 m 0.38 -> 0.44).  Against
-the earlier rule (a track
-whose median line height was below 5 cm was not confirmed), through the graph (``./wave run``,
-one pooled ``./wave eval waves``), fifteen 30 s scenes (12 cm rig at 0.5 m, Hs 0.3 m): median TTI
-error at 2 s 0.27 -> 0.30 s (95 % interval 0.23-0.32 -> 0.25-0.36 s) with the share of the 2 s
-waves a track reports 0.55 -> 0.68 (offline, on the samples both rules report: 0.29 -> 0.28 s;
-the newly reported samples are harder ones, 0.36 s); at 3 s 0.97 -> 0.63 s (share 0.23 -> 0.35);
-id switches 152 -> 136; confirmed tracks never near a truth wave 233 -> 201.  Wide rig (1.1 m at
-2 m, 4 x 60 s): at 5 s 0.53 -> 0.53 s (share 0.59 -> 0.51, p90 1.7 -> 1.4 s), at 1 / 2 / 3 s
-0.37 / 0.66 / 0.60 -> 0.36 / 0.70 / 0.57 s, id switches 243 -> 226.  Calm sea: no confirmed
-track either way.  Offline, 0.05-0.08 m gave 0.27-0.31 s at 2 s and 0.38-0.57 s at 3 s; 0.04 m
-0.69 s at 3 s.
+(they stay on /waves/lines); a line without a height (no disparity in front of it) is kept.  A calm
+sea's ripples are real crests but no threat, and on a 0.5 m sea the small crests riding on a wave's
+back, 1-2 m behind its crest, gave lines that pulled the wave's track back and forth between the
+two (tracks "wandering" for seconds at a closing speed near 0).  The line heights are low readings
+of their crests' (a median 0.09-0.15 m for 0.21-0.28 m crests, wave_lines), so the lines of the
+smallest waves that are scored (0.1 m) may read below 6 cm and be left out: the threshold comes
+from the sweep below, not from that scale.  Those waves are still reported more often than before,
+not less (offline, share of the truth waves 0.1-0.15 m high at TTI 1-5 s a confirmed track reports:
+0.35 -> 0.39; 0.15-0.2 m 0.34 -> 0.36, 0.2-0.3 m 0.38 -> 0.44).  Against the earlier rule (a track
+whose median line height was below 5 cm was not confirmed), through the graph (``./wave run``, one
+pooled ``./wave eval waves``), fifteen 30 s scenes (12 cm rig at 0.5 m, Hs 0.3 m): median TTI error
+at 2 s 0.27 -> 0.30 s (95 % interval 0.23-0.32 -> 0.25-0.36 s) with the share of the 2 s waves a
+track reports 0.55 -> 0.68 (offline, on the samples both rules report: 0.29 -> 0.28 s; the newly
+reported samples are harder ones, 0.36 s); at 3 s 0.97 -> 0.63 s (share 0.23 -> 0.35); id switches
+152 -> 136; confirmed tracks never near a truth wave 233 -> 201.  Wide rig (1.1 m at 2 m, 4 x 60
+s): at 5 s 0.53 -> 0.53 s (share 0.59 -> 0.51, p90 1.7 -> 1.4 s), at 1 / 2 / 3 s 0.37 / 0.66 / 0.60
+-> 0.36 / 0.70 / 0.57 s, id switches 243 -> 226.  Calm sea: no confirmed track either way.
+Offline, 0.05-0.08 m gave 0.27-0.31 s at 2 s and 0.38-0.57 s at 3 s; 0.04 m 0.69 s at 3 s.
 
 Each frame: predict every track to the frame's capture time, gate (Mahalanobis distance of the
 range innovation <= ``gate_sigmas`` and |innovation| <= ``gate_max_m`` and bearing difference

@@ -149,4 +149,3 @@ class HorizonWait:
             self._frames.popleft()
             out.append(item)
         return out
-

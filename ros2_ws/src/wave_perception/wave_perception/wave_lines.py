@@ -66,9 +66,10 @@ Pipeline of :meth:`WaveLineDetector.detect`:
    On an exact disparity map (no matcher) read at 0.
    The band (``disparity_band_px``, 2-6 px; these numbers with the fit read on the line) trades
    the TTI coverage of the 12 cm rig against its accuracy at 3 s and the wide rig's at 5 s:
-   4-12 px brought the lines' range bias from +5 % to +3 % and the share of 2 s waves a track reports from about 0.3 to about 0.8 (fifteen 30 s
-   scenes at 0.5 m, in two pools of 7 and 8: 0.28 / 0.33 -> 0.79 / 0.84; median error at 2 s
-   0.37 / 0.21 -> 0.30 / 0.31 s) but the median at 3 s from 0.55 / 0.56 s to 0.92 / 1.32 s, and
+   4-12 px brought the lines' range bias from +5 % to +3 % and the share of 2 s waves a track
+   reports from about 0.3 to about 0.8 (fifteen 30 s scenes at 0.5 m, in two pools of 7 and 8:
+   0.28 / 0.33 -> 0.79 / 0.84; median error at 2 s 0.37 / 0.21 -> 0.30 / 0.31 s) but the median
+   at 3 s from 0.55 / 0.56 s to 0.92 / 1.32 s, and
    the wide rig's at 5 s from 0.61 to 1.35 s.
    Otherwise h / tan(depression) of the line's midpoint, range_std from the line's and the
    horizon's pixel uncertainty and the camera-height uncertainty.  A crest top stands above the

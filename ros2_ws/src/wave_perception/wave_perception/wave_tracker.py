@@ -39,9 +39,9 @@ pooled ``./wave eval waves``), fifteen 30 s scenes (12 cm rig at 0.5 m, Hs 0.3 m
 at 2 s 0.27 -> 0.30 s (95 % interval 0.23-0.32 -> 0.25-0.36 s) with the share of the 2 s waves a
 track reports 0.55 -> 0.68 (offline, on the samples both rules report: 0.29 -> 0.28 s; the newly
 reported samples are harder ones, 0.36 s); at 3 s 0.97 -> 0.63 s (share 0.23 -> 0.35); id switches
-152 -> 136; confirmed tracks never near a truth wave 233 -> 201.  Wide rig (1.1 m at 2 m, 4 x 60
-s): at 5 s 0.53 -> 0.53 s (share 0.59 -> 0.51, p90 1.7 -> 1.4 s), at 1 / 2 / 3 s 0.37 / 0.66 / 0.60
--> 0.36 / 0.70 / 0.57 s, id switches 243 -> 226.  Calm sea: no confirmed track either way.
+152 -> 136; confirmed tracks never near a truth wave 233 -> 201.  Wide rig (1.1 m at 2 m, four
+60 s scenes): at 5 s 0.53 -> 0.53 s (share 0.59 -> 0.51, p90 1.7 -> 1.4 s), at 1 / 2 / 3 s
+0.37 / 0.66 / 0.60 -> 0.36 / 0.70 / 0.57 s, id switches 243 -> 226.  Calm sea: no confirmed track either way.
 Offline, 0.05-0.08 m gave 0.27-0.31 s at 2 s and 0.38-0.57 s at 3 s; 0.04 m 0.69 s at 3 s.
 
 Each frame: predict every track to the frame's capture time, gate (Mahalanobis distance of the

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 
-from wave_perception.domains import acquire_domain_id
+from wave_perception.operator.domains import acquire_domain_id
 
 #: the team's shared folder (design, seeds, real data): beside the repo, as CI lays it out
 SHARED = Path(os.environ.get('WAVE_SHARED', Path(__file__).resolve().parent.parent / 'shared'))

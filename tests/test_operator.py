@@ -13,7 +13,7 @@ import pytest
 from rclpy.serialization import deserialize_message
 from wave_stereo_msgs.msg import HorizonLine
 
-from wave_perception.bagio import open_bag
+from wave_perception.bag.bagio import open_bag
 from wavetest import ROOT
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'

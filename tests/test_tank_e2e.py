@@ -7,7 +7,7 @@ import numpy as np
 from rclpy.serialization import deserialize_message
 from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
 
-from wave_perception.bagio import open_bag
+from wave_perception.bag.bagio import open_bag
 from wavetest import ROOT, wave
 
 KEYS = ('n_waves', 'hmax', 'hmean', 'hrms', 'h1_10', 't1_10', 'h1_3', 't1_3', 'tmean', 'hm0', 'tp', 'fp', 'tm01',

@@ -10,7 +10,6 @@ achieves on this bag (see the comments), with a margin for another machine's flo
 from __future__ import annotations
 
 import json
-import math
 
 from wavetest import ROOT, wave
 

@@ -15,8 +15,8 @@ from wave_stereo_msgs.msg import WaveLineArray
 
 from helpers.samples import as_dict, close, sample_messages
 from wavetest import ROOT, assert_one_line_error, start_helper, wave
-from wave_perception.bagio import BagWriter, bag_topics, open_bag, reliable_qos, sensor_data_qos
-from wave_perception.rosutil import import_message_type
+from wave_perception.bag.bagio import BagWriter, bag_topics, open_bag, reliable_qos, sensor_data_qos
+from wave_perception.ros.messages import import_message_type
 
 
 
@@ -112,7 +112,7 @@ def test_play_keeps_recorded_timing(tmp_path):
     bag = tmp_path / 'in'
     _write_test_bag(bag)
     reader = open_bag(bag)
-    from wave_perception.bagio import BagPlayback
+    from wave_perception.bag.bagio import BagPlayback
 
     offsets = [item.wall_offset_s for item in BagPlayback(reader, ['/test/header', '/test/lines'], rate=2.0)]
     assert offsets[0] == 0.0

@@ -12,7 +12,7 @@ import rclpy
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rclpy.serialization import deserialize_message
 
-from wave_perception.rosutil import import_message_type
+from wave_perception.ros.messages import import_message_type
 
 
 def main() -> None:

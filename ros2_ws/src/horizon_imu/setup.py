@@ -23,7 +23,7 @@ setup(
     license='Apache-2.0',
     entry_points={
         'console_scripts': [
-            'mavlink_imu = horizon_imu.imu_node:main',
+            'mavlink_imu = horizon_imu.mavlink_imu_node:main',
             'horizon = horizon_imu.horizon_node:main',
         ],
     },

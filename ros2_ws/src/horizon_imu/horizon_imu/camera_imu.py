@@ -27,7 +27,7 @@ import numpy as np
 from scipy.signal import butter, sosfiltfilt
 from scipy.spatial.transform import Rotation
 
-from wave_perception.attitude import camera_up_from_horizon, imu_up_from_quaternions, rpy_from_up
+from wave_perception.geometry.attitude import camera_up_from_horizon, imu_up_from_quaternions, rpy_from_up
 
 
 @dataclass(frozen=True)

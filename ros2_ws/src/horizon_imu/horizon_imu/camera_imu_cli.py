@@ -19,9 +19,9 @@ from wave_stereo_msgs.msg import HorizonLine
 
 from horizon_imu.camera_imu import align
 from horizon_imu.horizon import HorizonDetector, HorizonParams
-from wave_perception.bagio import bag_topics, open_bag
-from wave_perception.image_msgs import image_to_array, to_gray
-from wave_perception.rosutil import stamp_ns
+from wave_perception.bag.bagio import bag_topics, open_bag
+from wave_perception.ros.images import image_to_array, to_gray
+from wave_perception.ros.messages import stamp_ns
 
 
 

@@ -18,9 +18,9 @@ from sensor_msgs.msg import CameraInfo, Image
 from wave_stereo_msgs.msg import HorizonLine
 
 from horizon_imu.horizon import HorizonDetector, HorizonParams
-from wave_perception.image_msgs import image_to_array, to_gray
-from wave_perception.rosutil import (AwaitingInfo, InputDrops, declare_parameters_from, run_node, sensor_input_qos,
-                                     stage_qos)
+from wave_perception.ros.images import image_to_array, to_gray
+from wave_perception.ros.node import AwaitingInfo, InputDrops, declare_parameters_from, run_node
+from wave_perception.ros.qos import sensor_input_qos, stage_qos
 
 #: fields of HorizonParams that come from CameraInfo, not from parameters
 _INTRINSICS = ('fx', 'fy', 'cx', 'cy')

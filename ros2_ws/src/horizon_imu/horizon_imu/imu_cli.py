@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 from horizon_imu.mavlink_imu import parse_connection
-from wave_perception.graph_runner import ManagedProcess, stop_all
+from wave_perception.ros.launch import ManagedProcess, stop_all
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -38,10 +38,10 @@ def main(argv: list[str] | None = None) -> int:
     log_dir = args.out.parent / f'{args.out.name}_logs'
     log_dir.mkdir(parents=True, exist_ok=True)
     recorder = ManagedProcess('bag_recorder', [
-        python, '-m', 'wave_perception.recorder_node', '--ros-args', '-p', f'output:={args.out}',
+        python, '-m', 'wave_perception.bag.bag_recorder_node', '--ros-args', '-p', f'output:={args.out}',
         '-p', "topics:=['/imu/data', '/imu/rpy']"], log_dir=log_dir)
     node = ManagedProcess('mavlink_imu', [
-        python, '-m', 'horizon_imu.imu_node', '--ros-args', '-p', f'connection:={args.connection}',
+        python, '-m', 'horizon_imu.mavlink_imu_node', '--ros-args', '-p', f'connection:={args.connection}',
         '-p', f'baud:={args.baud}', '-p', f'replay_rate:={float(args.rate)}'], log_dir=log_dir)
     try:
         recorder.start()
@@ -58,7 +58,7 @@ def main(argv: list[str] | None = None) -> int:
         stop_all([node, recorder])
     if code not in (0, None):
         raise ValueError(f'the MAVLink node failed (exit {code}); see {log_dir / "mavlink_imu.log"}')
-    from wave_perception.bagio import bag_topics, open_bag
+    from wave_perception.bag.bagio import bag_topics, open_bag
 
     counts = {t: info.count for t, info in bag_topics(open_bag(args.out)).items()} if args.out.exists() else {}
     print(f'wrote {args.out}: ' + (', '.join(f'{t} {n}' for t, n in sorted(counts.items())) or 'nothing'))

@@ -16,7 +16,7 @@ from std_msgs.msg import Header
 
 from horizon_imu.horizon import HorizonDetector, line_from_attitude
 from horizon_imu.horizon_node import HorizonNode
-from wave_perception.image_msgs import array_to_image
+from wave_perception.ros.images import array_to_image
 
 DATA = Path(os.environ['WAVE_SHARED']) / 'data' / 'horizon_ir'
 

@@ -11,7 +11,7 @@ from rclpy.serialization import deserialize_message
 from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import Imu
 
-from wave_perception.bagio import open_bag
+from wave_perception.bag.bagio import open_bag
 
 ROOT = Path(__file__).resolve().parents[4]
 TLOG = Path(os.environ['WAVE_SHARED']) / 'data' / 'mavlink' / 'vtol.tlog'

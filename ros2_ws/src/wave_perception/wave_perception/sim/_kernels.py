@@ -16,13 +16,12 @@ from __future__ import annotations
 
 import math
 
-import numba as nb
 import numpy as np
 from llvmlite import ir
 from numba.core import cgutils, types
 from numba.extending import intrinsic
 
-from ..jit import njit_cached
+from wave_perception.jit import njit_cached
 
 
 _jit = njit_cached

@@ -23,9 +23,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .camera import attitude_matrix
-from .spectrum import G
-from .surface import SeaSurface
+from wave_perception.sim.camera import attitude_matrix
+from wave_perception.sim.spectrum import G
+from wave_perception.sim.surface import SeaSurface
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from .camera import attitude_matrix
+from wave_perception.sim.camera import attitude_matrix
 
 #: ENU -> NED (world) and FLU -> FRD (body), both their own inverses
 T_ENU_NED = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])

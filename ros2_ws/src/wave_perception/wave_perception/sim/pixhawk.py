@@ -16,7 +16,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from .imu import ImuParams, measure, mavlink_messages
+from wave_perception.sim.imu import ImuParams, measure, mavlink_messages
 
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MSG_IDS = {'ATTITUDE': 30, 'HIGHRES_IMU': 105, 'SYSTEM_TIME': 2}
@@ -147,7 +147,7 @@ def main(argv: list[str]) -> int:
     args = parser.parse_args(argv)
     if not args.out.startswith(('udpout:', 'udpin:', 'udp:', 'tcp:', 'tcpin:', '/dev/', 'serial:')):
         raise ValueError(f'--out {args.out!r}: expected udpout:HOST:PORT, udpin:, tcp:, tcpin: or a serial device')
-    from . import SeaScenario, SeaSimulation
+    from wave_perception.sim.sea import SeaScenario, SeaSimulation
 
     duration = args.duration if args.duration > 0 else None
     sim = SeaSimulation(SeaScenario(hs=args.hs, tp=args.tp, speed=args.speed, seed=args.seed,

@@ -67,13 +67,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import cv2
 import numpy as np
 from scipy import ndimage
 
-from . import _kernels as _k
-from .camera import StereoRig, horizon_line, project
-from .surface import SeaSurface
+from wave_perception.sim import _kernels as _k
+from wave_perception.sim.camera import StereoRig, horizon_line, project
+from wave_perception.sim.surface import SeaSurface
 
 
 CREST_PIECE_TOL_PX = 1.0   # px, largest deviation of a ridge point from its crest piece's straight line

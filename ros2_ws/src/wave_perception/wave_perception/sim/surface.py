@@ -25,8 +25,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
-from . import _kernels
-from .spectrum import WaveComponents
+from wave_perception.sim import _kernels
+from wave_perception.sim.spectrum import WaveComponents
 
 _CHUNK = 2_000_000  # elements per evaluation block (points x components), bounds memory
 

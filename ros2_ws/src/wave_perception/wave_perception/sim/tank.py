@@ -55,7 +55,7 @@ from typing import Iterator
 
 import numpy as np
 
-from .spectrum import jonswap, wavenumber as _wavenumber_w
+from wave_perception.sim.spectrum import jonswap, wavenumber as _wavenumber_w
 
 # Canon EOS 5D Mk III + EF 50 mm (seed Table 1): 36 mm sensor width read out at
 # 1920 px for movies -> fx = 50/36*1920 = 2666.7 px.  At D = 15 m this gives

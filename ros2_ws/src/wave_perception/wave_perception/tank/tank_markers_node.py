@@ -1,0 +1,179 @@
+"""tank_markers: floating-marker stereo wave gauges (thin adapter).
+
+Subscribes (sensor-data QoS) to ``tank/{left,right}/image_raw`` and
+``tank/right/camera_info`` (P: fx, cx, cy and the baseline), pairs them by stamp and runs
+:class:`wave_perception.tank.markers.MarkerTracker`. The recording must start with
+``still_frames`` frames of still water: the still-water plane (lab z = 0) is fitted from
+them. It then publishes ``tank/markers`` (wave_stereo_msgs/MarkerArray, reliable) for every
+frame, ``max_gap + 1`` frames late (a short gap is then interpolated, a long one LOST).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import sys
+
+import numpy as np
+from geometry_msgs.msg import Point
+from rclpy.node import Node
+from sensor_msgs.msg import CameraInfo, Image
+from std_msgs.msg import Header
+from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
+
+from wave_perception.ros.images import image_to_array
+from wave_perception.ros.messages import stamp_ns, time_from_ns
+from wave_perception.ros.node import (AwaitingInfo, InputDrops, add_to_pair, declare_parameter, input_synchronizer,
+                                      run_node)
+from wave_perception.ros.qos import sensor_input_qos, stage_qos
+from wave_perception.tank.markers import HSVThresholds, MarkerTracker, TrackerParams
+
+
+def load_boxes(path: str) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """(names, left centres (m, 2), right centres (m, 2)) from a search-box YAML file."""
+    import yaml
+
+    try:
+        doc = yaml.safe_load(open(path, encoding='utf-8'))
+    except (OSError, yaml.YAMLError) as exc:
+        raise ValueError(f'{path}: cannot read search boxes: {exc}') from None
+    if not isinstance(doc, dict) or not doc:
+        raise ValueError(f'{path}: expected a mapping of marker names to {{left: [u, v], right: [u, v]}}')
+    names, left, right = [], [], []
+    for name, box in doc.items():
+        try:
+            left.append([float(x) for x in box['left']][:2])
+            right.append([float(x) for x in box['right']][:2])
+        except (KeyError, TypeError, ValueError):
+            raise ValueError(f'{path}: marker {name}: need left: [u, v] and right: [u, v] in px') from None
+        names.append(str(name))
+    return names, np.array(left), np.array(right)
+
+
+class TankMarkersNode(Node):
+    """Tank stereo pair in, MarkerArray out."""
+
+    def __init__(self, **node_kwargs) -> None:
+        super().__init__('tank_markers', **node_kwargs)
+        d = lambda *a: declare_parameter(self, *a)  # noqa: E731
+        self.small = d('small_markers', 'auto', "'auto' (small below 1280 px wide), 'true' or 'false': "
+                                              'settings for markers only ~4 px wide')
+        if self.small not in ('auto', 'true', 'false'):
+            raise ValueError(f"small_markers must be 'auto', 'true' or 'false', got {self.small!r}")
+        base = TrackerParams()
+        self.overrides = dict(
+            hue_max_low=d('hue_max_low', base.hsv.hue_max_low, 'OpenCV hue (0..179): red if H <= this ...'),
+            hue_min_high=d('hue_min_high', base.hsv.hue_min_high, '... or H >= this'),
+            sat_min=d('sat_min', base.hsv.sat_min, 'minimum saturation (0..255): rejects white glints'),
+            val_min=d('val_min', base.hsv.val_min, 'minimum value (0..255): rejects mirrored reflections'),
+            val_max=d('val_max', base.hsv.val_max, 'maximum value (0..255)'),
+            max_gap=d('max_gap', base.max_gap, 'frames, longest gap interpolated (longer: LOST)'),
+            epipolar_tol_px=float(d('epipolar_tol_px', float(base.epipolar_tol_px),
+                                    'px, largest |v_left - v_right| of a stereo match')),
+            hough=d('hough_fallback', base.hough, 'Hough-circle fallback where colour finds not one marker'))
+        self.params = self._params(small=self.small == 'true')
+        self.boxes_file = d('boxes_file', '', 'YAML with search boxes: {M1: {left: [u, v], right: [u, v]}, ...} '
+                                              '(px, box centres); empty = find the markers in the first frame')
+        self.boxes = load_boxes(self.boxes_file) if self.boxes_file else None
+        self.still_frames = d('still_frames', 30, 'frames of still water at the start, for the z = 0 plane')
+        if self.still_frames < 1:
+            raise ValueError(f'still_frames must be >= 1, got {self.still_frames}')
+        self.tracker: MarkerTracker | None = None
+        self.info: CameraInfo | None = None
+        # the first pair often arrives before the camera_info: it waits for it instead of being lost
+        self._waiting_for_info = AwaitingInfo()
+        self.sync = input_synchronizer(self)
+        self.drops = InputDrops(self)
+        self.frames = 0
+        sensor = sensor_input_qos(self)
+        self.create_subscription(Image, 'tank/left/image_raw', lambda m: self._on_image('left', m), sensor)
+        self.create_subscription(Image, 'tank/right/image_raw', lambda m: self._on_image('right', m), sensor)
+        self.create_subscription(CameraInfo, 'tank/right/camera_info', self._on_info, sensor)
+        self.pub = self.create_publisher(MarkerArray, 'tank/markers',
+                                         stage_qos(self, 50))
+
+    def _params(self, small: bool) -> TrackerParams:
+        """The tracker's parameters: small-marker or full-size defaults, with the overrides."""
+        base = TrackerParams.small_images() if small else TrackerParams()
+        o = self.overrides
+        hsv = HSVThresholds(hue_max_low=o['hue_max_low'], hue_min_high=o['hue_min_high'], sat_min=o['sat_min'],
+                            val_min=o['val_min'], val_max=o['val_max'])
+        params = dataclasses.replace(base, hsv=hsv, max_gap=o['max_gap'], epipolar_tol_px=o['epipolar_tol_px'],
+                                     hough=o['hough'])
+        params.validate()
+        return params
+
+    def _on_info(self, msg: CameraInfo) -> None:
+        self.info = msg
+        for left, right in self._waiting_for_info.release():
+            self._process(left, right)
+
+    def _on_image(self, side: str, msg: Image) -> None:
+        stamp = stamp_ns(msg.header.stamp)
+        pair = add_to_pair(self.sync, self.drops, 'tank/left/image_raw', side, stamp, msg)
+        if pair is None:
+            return
+        if self.info is None:
+            if self._waiting_for_info.hold((pair.left, pair.right)):
+                self.drops.drop('tank/left/image_raw', 'no tank/right/camera_info yet')
+            return
+        self._process(pair.left, pair.right)
+
+    def _process(self, left: Image, right: Image) -> None:
+        topic = 'tank/left/image_raw'
+        try:
+            if self.info is None:
+                raise ValueError('no tank/right/camera_info yet')
+            if self.tracker is None:
+                if self.small == 'auto':
+                    self.params = self._params(small=left.width < 1280)
+                P = np.array(self.info.p, float).reshape(3, 4)
+                names, left_boxes, right_boxes = self.boxes or (None, None, None)
+                self.tracker = MarkerTracker(P[:, :3], P, self.params, boxes_left=left_boxes,
+                                             boxes_right=right_boxes, names=names)
+            a, b = image_to_array(left), image_to_array(right)
+            if left.encoding == 'bgr8':
+                a, b = a[..., ::-1].copy(), b[..., ::-1].copy()
+            elif left.encoding != 'rgb8':
+                raise ValueError(f'marker segmentation needs colour images (rgb8/bgr8), got {left.encoding}')
+            stamp = stamp_ns(left.header.stamp)
+            missing = self.tracker.fill_missing_frames(stamp)
+            if missing:
+                self.drops.drop(topic, f'{missing} frame(s) never arrived; counted as missing')
+                self.frames += missing
+            self.tracker.update(a, b, stamp)
+        except ValueError as exc:
+            self.drops.drop(topic, str(exc))
+            return
+        self.frames += 1
+        if self.frames == self.still_frames:
+            plane = self.tracker.calibrate_still_water(0, self.still_frames)
+            self.get_logger().info(f'still-water plane fitted from {self.still_frames} frames of '
+                                   f'{self.tracker.n_markers} markers (rms {plane.rms_m * 1000:.1f} mm)')
+        if self.frames >= self.still_frames:
+            self._publish_final()
+
+    def _publish_final(self) -> None:
+        series = self.tracker.pop_final()
+        if series is None:
+            return
+        for k, stamp in enumerate(series.stamps_ns):
+            out = MarkerArray(header=Header(stamp=time_from_ns(stamp), frame_id='tank'))
+            for j, name in enumerate(series.names):
+                lab = series.xyz_lab[k, j]
+                out.markers.append(MarkerObservation(
+                    name=name, status=int(series.status[k, j]),
+                    u_left=float(series.uv_left[k, j, 0]), v_left=float(series.uv_left[k, j, 1]),
+                    u_right=float(series.uv_right[k, j, 0]), v_right=float(series.uv_right[k, j, 1]),
+                    radius_px=float(series.radius_px[j]) if len(series.radius_px) > j else math.nan,
+                    position=Point(x=float(lab[0]), y=float(lab[1]), z=float(lab[2])),
+                    elevation=float(series.elevation[k, j]),
+                    failures=int(series.failures_left[j] + series.failures_right[j])))
+            self.pub.publish(out)
+
+
+def main(args: list[str] | None = None) -> int:
+    return run_node(TankMarkersNode, args, prog='tank_markers')
+
+
+if __name__ == '__main__':
+    sys.exit(main())

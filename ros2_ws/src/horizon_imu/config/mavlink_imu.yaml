@@ -1,4 +1,4 @@
-# Defaults of the MAVLink IMU node (horizon_imu/imu_node.py declares and documents each).
+# Defaults of the MAVLink IMU node (horizon_imu/mavlink_imu_node.py declares and documents each).
 mavlink_imu:
   ros__parameters:
     connection: "udpin:0.0.0.0:14550"   # or /dev/ttyACM0, udpout:HOST:PORT, tcp:HOST:PORT, file.tlog

@@ -1,6 +1,6 @@
 """Pixhawk MAVLink stream -> IMU samples, the way MAVROS's ``imu`` plugin does it.
 
-No rclpy here: the ROS node (``imu_node.py``) is a thin adapter around this module.
+No rclpy here: the ROS node (``mavlink_imu_node.py``) is a thin adapter around this module.
 
 Frames (REP-103 / REP-105, as MAVROS):
   * The autopilot reports the attitude of the *aircraft* body frame (FRD: x forward,

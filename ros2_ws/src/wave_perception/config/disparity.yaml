@@ -1,5 +1,5 @@
-# Defaults of the disparity node (wave_perception/disparity_node.py; descriptions in
-# wave_perception/stereo.py StereoParams). Tuned for 640x360 low-angle sea scenes.
+# Defaults of the disparity node (wave_perception/stereo/disparity_node.py; descriptions in
+# wave_perception/stereo/matcher.py StereoParams). Tuned for 640x360 low-angle sea scenes.
 disparity:
   ros__parameters:
     matcher: "sgbm"

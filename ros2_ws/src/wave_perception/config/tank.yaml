@@ -1,4 +1,4 @@
-# Defaults of the tank nodes (wave_perception/tank_nodes.py).
+# Defaults of the tank nodes (wave_perception/tank/tank_markers_node.py, tank_sea_state_node.py).
 tank_markers:
   ros__parameters:
     small_markers: "auto"    # small-marker settings below 1280 px wide

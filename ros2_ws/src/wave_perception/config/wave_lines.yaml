@@ -1,5 +1,5 @@
-# Defaults of the wave line detector (wave_perception/wave_lines_node.py; the detector's
-# parameters are documented in wave_perception/wave_lines.py WaveLineParams).
+# Defaults of the wave line detector (wave_perception/waves/wave_lines_node.py; the detector's
+# parameters are documented in wave_perception/waves/lines.py WaveLineParams).
 wave_lines:
   ros__parameters:
     source: "disparity"          # or "confidence" / "rgb" (seed 001 Fig. 13 comparison)

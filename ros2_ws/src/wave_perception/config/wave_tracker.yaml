@@ -1,5 +1,5 @@
-# Defaults of the wave tracker (wave_perception/wave_tracker_node.py; parameters documented in
-# wave_perception/wave_tracker.py TrackerParams).
+# Defaults of the wave tracker (wave_perception/waves/wave_tracker_node.py; parameters documented in
+# wave_perception/waves/tracker.py TrackerParams).
 wave_tracker:
   ros__parameters:
     accel_psd: 2.0               # m^2/s^3

@@ -1,4 +1,4 @@
-"""Tests of wave_perception.tank.seastate and seastate_cli against known truth:
+"""Tests of wave_perception.tank.seastate and its command line (tank.cli) against known truth:
 WAFO's published numbers for sea.dat, sines and JONSWAP series synthesised
 from a known spectrum."""
 import json

@@ -13,7 +13,7 @@ Foxglove bridge and the MAVLink IMU node, the recorder when ``--out`` is given, 
 ``./wave calibrate stereo`` writes them). ``--width/--height`` are per camera (a side-by-side device is asked
 for twice the width). It runs until Ctrl-C, ``--duration`` seconds or the end of the video, then stops every
 process (SIGINT, SIGKILL after a grace period) and prints what was recorded. Nodes that die are restarted
-with graph_runner's restart logic; a source that exits with an error (bad calibration size, unreadable
+with the runner's restart logic; a source that exits with an error (bad calibration size, unreadable
 file) stops the run with that error.
 """
 from __future__ import annotations

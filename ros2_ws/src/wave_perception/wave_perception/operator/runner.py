@@ -114,7 +114,7 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
     loop_for_s: replay the bag in a loop for this long (a soak run) instead of once.
     keep_inputs: input topics recorded as well (small ones, e.g. a camera_info for latency).
     monitor: called as monitor(elapsed_s, {node name: pid}) about every 50 ms while playing.
-    input_queue_depth: a lossless replay (see rosutil.sensor_input_qos and stage_qos): the player
+    input_queue_depth: a lossless replay (see ros.qos.sensor_input_qos and stage_qos): the player
         publishes every topic reliable, and the nodes' inputs and node-to-node topics are reliable
         with a queue this deep or as deep as the bag's longest image topic (at most
         REPLAY_INPUT_QUEUE_MAX), so that a node that falls behind catches up instead of losing

@@ -1,4 +1,4 @@
-"""wave_lines: Hough wave-crest lines in the disparity map (thin adapter of wave_lines.py).
+"""wave_lines: Hough wave-crest lines in the disparity map (thin adapter of waves.lines).
 
 Subscribes to ``stereo/disparity`` and ``stereo/confidence`` (paired by stamp), ``horizon``,
 ``imu/data`` and both ``camera_info`` topics (intrinsics, and which way the baseline runs);

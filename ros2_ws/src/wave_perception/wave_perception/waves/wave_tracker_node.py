@@ -1,4 +1,4 @@
-"""wave_tracker: Kalman-tracked waves with time to impact (thin adapter of wave_tracker.py).
+"""wave_tracker: Kalman-tracked waves with time to impact (thin adapter of waves.tracker).
 
 Subscribes to ``waves/lines``; for every line array publishes ``waves/tracks``
 (wave_stereo_msgs/TrackedWaveArray, reliable, depth 10) with the lines' capture stamp and frame

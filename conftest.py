@@ -5,6 +5,7 @@ as long as the session runs, and keeps DDS discovery on localhost. Two test runs
 machine (two clones, CI beside a developer) therefore never hear each other's nodes, and
 nodes started by the tests never reach the network.
 """
+
 from __future__ import annotations
 
 import os

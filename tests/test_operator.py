@@ -1,4 +1,5 @@
 """The operator's run: the demo from a fresh clone, a node that dies, Ctrl-C (issue 8)."""
+
 from __future__ import annotations
 
 import os
@@ -40,18 +41,31 @@ def test_demo_from_a_fresh_clone(tmp_path):
     subprocess.run(['git', 'clone', '-q', str(ROOT), str(clone)], check=True, timeout=120)
     # the clone has to find the team's shared folder beside it, as a fresh checkout would
     os.symlink(Path(os.environ['WAVE_SHARED']), tmp_path / 'shared')
-    result = subprocess.run([str(clone / 'wave'), 'demo'], capture_output=True, text=True, timeout=900,
-                            cwd=clone)
+    result = subprocess.run([str(clone / 'wave'), 'demo'], capture_output=True, text=True, timeout=900, cwd=clone)
     assert result.returncode == 0, result.stderr[-3000:]
     out = result.stdout
-    for needle in ('waves tracked', 'next impact', 'camera-IMU alignment', 'horizon vs IMU', 'TANK',
-                   'ZERO-UPCROSSING WAVE PARAMETERS', 'SPECTRAL PARAMETERS', 'probe'):
+    for needle in (
+        'waves tracked',
+        'next impact',
+        'camera-IMU alignment',
+        'horizon vs IMU',
+        'TANK',
+        'ZERO-UPCROSSING WAVE PARAMETERS',
+        'SPECTRAL PARAMETERS',
+        'probe',
+    ):
         assert needle in out, (needle, out)
     assert 'report.html' in result.stderr
     report = clone / 'out' / 'demo' / 'report.html'
     html = report.read_text()
-    for figure in ('tti.png', 'disparity.png', 'confidence.png', 'attitude.png', 'tank_elevation.png',
-                   'tank_spectrum.png'):
+    for figure in (
+        'tti.png',
+        'disparity.png',
+        'confidence.png',
+        'attitude.png',
+        'tank_elevation.png',
+        'tank_spectrum.png',
+    ):
         assert f'src="{figure}"' in html, figure
         png = report.parent / figure
         assert png.read_bytes()[:8] == PNG_SIGNATURE, figure
@@ -63,9 +77,13 @@ def test_demo_from_a_fresh_clone(tmp_path):
 def test_a_node_that_dies_is_restarted_and_the_graph_keeps_publishing(tmp_path):
     out = tmp_path / 'out'
     tag = uuid.uuid4().hex
-    run = subprocess.Popen([str(ROOT / 'wave'), 'run', '--bag', str(ROOT / 'bags' / 'sea'), '--out', str(out),
-                            '--rate', '0.3'], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                           env={**os.environ, 'WAVE_TEST_TAG': tag})
+    run = subprocess.Popen(
+        [str(ROOT / 'wave'), 'run', '--bag', str(ROOT / 'bags' / 'sea'), '--out', str(out), '--rate', '0.3'],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, 'WAVE_TEST_TAG': tag},
+    )
     killed_at = None
     try:
         deadline = time.monotonic() + 60
@@ -88,8 +106,9 @@ def test_a_node_that_dies_is_restarted_and_the_graph_keeps_publishing(tmp_path):
     assert killed_at is not None, 'the horizon node never came up'
     assert run.returncode == 0, stderr
     assert 'node horizon exited' in stderr and 'restarting (1/3)' in stderr, stderr
-    horizons = [(t, deserialize_message(bytes(d), HorizonLine)) for c, t, d in open_bag(out).messages()
-                if c.topic == '/horizon']
+    horizons = [
+        (t, deserialize_message(bytes(d), HorizonLine)) for c, t, d in open_bag(out).messages() if c.topic == '/horizon'
+    ]
     before = [t for t, _ in horizons if t < killed_at]
     after = [t for t, _ in horizons if t > killed_at + 1_000_000_000]
     assert before and after, (len(before), len(after))
@@ -110,9 +129,14 @@ def log_has_output(out: Path) -> bool:
 @pytest.mark.parametrize('sig', [signal.SIGINT, signal.SIGTERM])
 def test_ctrl_c_stops_everything_within_two_seconds(tmp_path, sig):
     tag = uuid.uuid4().hex
-    run = subprocess.Popen([str(ROOT / 'wave'), 'run', '--bag', str(ROOT / 'bags' / 'tank'), '--out',
-                            str(tmp_path / 'out')], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                           env={**os.environ, 'WAVE_TEST_TAG': tag}, start_new_session=True)
+    run = subprocess.Popen(
+        [str(ROOT / 'wave'), 'run', '--bag', str(ROOT / 'bags' / 'tank'), '--out', str(tmp_path / 'out')],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env={**os.environ, 'WAVE_TEST_TAG': tag},
+        start_new_session=True,
+    )
     try:
         deadline = time.monotonic() + 60
         while time.monotonic() < deadline and len(_tagged_processes(tag)) < 8:
@@ -120,7 +144,7 @@ def test_ctrl_c_stops_everything_within_two_seconds(tmp_path, sig):
         assert len(_tagged_processes(tag)) >= 8, 'the graph did not come up'
         time.sleep(1.0)
         t0 = time.monotonic()
-        os.killpg(run.pid, sig)          # what a terminal does on Ctrl-C: the whole foreground group
+        os.killpg(run.pid, sig)  # what a terminal does on Ctrl-C: the whole foreground group
         run.wait(timeout=10)
         stopped_in = time.monotonic() - t0
         time.sleep(0.3)

@@ -1,4 +1,5 @@
 """The tank through the graph: ./wave run on the default tank bag, then ./wave seastate --bag (issue 7)."""
+
 from __future__ import annotations
 
 import json
@@ -10,8 +11,26 @@ from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
 from wave_perception.bag.bagio import open_bag
 from wavetest import ROOT, wave
 
-KEYS = ('n_waves', 'hmax', 'hmean', 'hrms', 'h1_10', 't1_10', 'h1_3', 't1_3', 'tmean', 'hm0', 'tp', 'fp', 'tm01',
-        'tm02', 'std', 'skewness', 'kurtosis', 'waves')
+KEYS = (
+    'n_waves',
+    'hmax',
+    'hmean',
+    'hrms',
+    'h1_10',
+    't1_10',
+    'h1_3',
+    't1_3',
+    'tmean',
+    'hm0',
+    'tp',
+    'fp',
+    'tm01',
+    'tm02',
+    'std',
+    'skewness',
+    'kurtosis',
+    'waves',
+)
 
 
 def test_tank_run_gauges_every_marker_against_truth(tmp_path):
@@ -37,7 +56,7 @@ def test_tank_run_gauges_every_marker_against_truth(tmp_path):
     for stamp, msg in measured.items():
         assert [m.name for m in msg.markers] == list(errors)
         nearest = int(truth_stamps[np.argmin(np.abs(truth_stamps - stamp))])
-        assert abs(nearest - stamp) < 5_000_000   # frames filled in for drops carry the frame period's stamps
+        assert abs(nearest - stamp) < 5_000_000  # frames filled in for drops carry the frame period's stamps
         for m, t in zip(msg.markers, truth[nearest].markers):
             if m.status == MarkerObservation.STATUS_LOST:
                 lost[m.name] += 1
@@ -46,7 +65,7 @@ def test_tank_run_gauges_every_marker_against_truth(tmp_path):
     for name, e in errors.items():
         e = np.asarray(e)
         # the 960x540 default bag: ~4 px markers, so a few mm (full-size images reach ~1 mm)
-        assert np.sqrt(np.mean(e ** 2)) < 0.006, (name, np.sqrt(np.mean(e ** 2)))
+        assert np.sqrt(np.mean(e**2)) < 0.006, (name, np.sqrt(np.mean(e**2)))
         assert lost[name] <= 0.05 * len(measured), (name, lost[name])
 
     js = tmp_path / 'seastate.json'

@@ -7,12 +7,12 @@ so the graph's outputs are the same on a loaded machine as on a quiet one: measu
 rate 0.5 on a quiet machine and at rate 2 with both cores loaded. The bounds are what the system
 achieves on this bag (see the comments), with a margin for another machine's floating point.
 """
+
 from __future__ import annotations
 
 import json
 
 from wavetest import ROOT, wave
-
 
 
 def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
@@ -22,13 +22,27 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     assert result.returncode == 0, result.stderr[-2000:]
 
     report = tmp_path / 'waves.json'
-    result = wave('eval', 'waves', '--bag', str(out), '--input', str(ROOT / 'bags' / 'sea'), '--json', str(report),
-                  timeout=120)
+    result = wave(
+        'eval', 'waves', '--bag', str(out), '--input', str(ROOT / 'bags' / 'sea'), '--json', str(report), timeout=120
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     m = json.loads(report.read_text())
-    assert set(m) >= {'precision', 'recall', 'range_rel_error_median', 'tti_abs_error_median_s',
-                      'tti_abs_error_p90_s', 'id_switches', 'by_input', 'n_frames', 'n_truth_crests',
-                      'n_detections', 'n_tti_samples', 'tti_coverage', 'tti_abs_error_median_ci95_s', 'n_tti_waves'}
+    assert set(m) >= {
+        'precision',
+        'recall',
+        'range_rel_error_median',
+        'tti_abs_error_median_s',
+        'tti_abs_error_p90_s',
+        'id_switches',
+        'by_input',
+        'n_frames',
+        'n_truth_crests',
+        'n_detections',
+        'n_tti_samples',
+        'tti_coverage',
+        'tti_abs_error_median_ci95_s',
+        'n_tti_waves',
+    }
     assert set(m['tti_abs_error_median_s']) == {'1', '2', '3', '5', '10'}
     assert m['duplicate_stamps'].get('/waves/lines', 0) == 0
     # every frame through the whole graph, however loaded the machine
@@ -74,8 +88,21 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     # pooling: the same run twice counts every frame, track and TTI sample twice, as two scenes
     # (a run's track and wave ids are its own), and leaves the rates as they are
     pooled_json = tmp_path / 'pooled.json'
-    result = wave('eval', 'waves', '--bag', str(out), '--input', str(ROOT / 'bags' / 'sea'), '--bag', str(out),
-                  '--input', str(ROOT / 'bags' / 'sea'), '--json', str(pooled_json), timeout=180)
+    result = wave(
+        'eval',
+        'waves',
+        '--bag',
+        str(out),
+        '--input',
+        str(ROOT / 'bags' / 'sea'),
+        '--bag',
+        str(out),
+        '--input',
+        str(ROOT / 'bags' / 'sea'),
+        '--json',
+        str(pooled_json),
+        timeout=180,
+    )
     assert result.returncode == 0, result.stderr[-2000:]
     pooled = json.loads(pooled_json.read_text())
     assert pooled['n_runs'] == 2 and len(pooled['runs']) == 2
@@ -86,14 +113,15 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     assert pooled['id_switches'] == 2 * m['id_switches']
     assert pooled['precision'] == m['precision'] and pooled['recall'] == m['recall']
     assert pooled['tracks']['tti_abs_error_median_all_s'] == tr['tti_abs_error_median_all_s']
-    for k in m['n_tti_waves']:   # the same wave id in two runs is two waves
+    for k in m['n_tti_waves']:  # the same wave id in two runs is two waves
         assert pooled['n_tti_waves'][k] == 2 * m['n_tti_waves'][k], k
         assert pooled['tracks']['tti_cv_floor'][k]['n'] == 2 * tr['tti_cv_floor'][k]['n'], k
     for source in ('disparity', 'rgb'):
         assert pooled['by_input'][source]['n_frames'] == 2 * by[source]['n_frames'], source
         assert pooled['by_input'][source]['precision'] == by[source]['precision'], source
-    result = wave('eval', 'waves', '--bag', str(out), '--bag', str(out), '--input', str(ROOT / 'bags' / 'sea'),
-                  timeout=60)
+    result = wave(
+        'eval', 'waves', '--bag', str(out), '--bag', str(out), '--input', str(ROOT / 'bags' / 'sea'), timeout=60
+    )
     assert result.returncode == 2 and 'one --input per --bag' in result.stderr
     assert 'Traceback' not in result.stderr
 

@@ -1,4 +1,5 @@
 """The workspace, the message contract over DDS, bag replay and recording (issue 2)."""
+
 from __future__ import annotations
 
 import json
@@ -19,7 +20,6 @@ from wave_perception.bag.bagio import BagWriter, bag_topics, open_bag, reliable_
 from wave_perception.ros.messages import import_message_type
 
 
-
 def test_second_setup_reuses_environment_and_build():
     result = wave('setup')
     assert result.returncode == 0, result.stderr
@@ -37,7 +37,9 @@ def test_help_lists_subcommands():
 def test_two_processes_exchange_a_custom_message(tmp_path):
     """A wave_stereo_msgs message crosses DDS between two separate processes, field for field."""
     out = tmp_path / 'got.jsonl'
-    collector = start_helper('collect_topics.py', str(out), '6', '/sample/WaveLineArray:wave_stereo_msgs/msg/WaveLineArray')
+    collector = start_helper(
+        'collect_topics.py', str(out), '6', '/sample/WaveLineArray:wave_stereo_msgs/msg/WaveLineArray'
+    )
     publisher = start_helper('publish_samples.py', '4')
     publisher.wait(timeout=20)
     collector.wait(timeout=20)
@@ -60,15 +62,22 @@ def _write_test_bag(path: Path) -> dict[str, list[int]]:
         LinesT = ts.types['wave_stereo_msgs/msg/WaveLineArray']
         t0 = 1_700_000_000_000_000_000
         for i in range(40):
-            bag_ns = t0 + i * 25_000_000   # 40 Hz for 1 s
+            bag_ns = t0 + i * 25_000_000  # 40 Hz for 1 s
             stamp = bag_ns - 3_000_000 + i  # capture time differs from bag time, and is unique
             header = HeaderT(stamp=TimeT(sec=stamp // 10**9, nanosec=stamp % 10**9), frame_id=f'f{i}')
             if i % 2 == 0:
                 writer.write_message('/test/header', bag_ns, header)
                 stamps['/test/header'].append(stamp)
             else:
-                lines = LinesT(header=header, source=1, dominant_theta=0.5, horizon_used=False, reference=1,
-                               camera_height=0.2, lines=[])
+                lines = LinesT(
+                    header=header,
+                    source=1,
+                    dominant_theta=0.5,
+                    horizon_used=False,
+                    reference=1,
+                    camera_height=0.2,
+                    lines=[],
+                )
                 writer.write_message('/test/lines', bag_ns, lines)
                 stamps['/test/lines'].append(stamp)
             writer.write_message('/test/other', bag_ns, header)
@@ -86,12 +95,17 @@ def test_play_delivers_every_message_with_its_stamp_in_order(tmp_path):
     bag = tmp_path / 'in'
     stamps = _write_test_bag(bag)
     out = tmp_path / 'got.jsonl'
-    collector = start_helper('collect_topics.py', str(out), '12',
-                             '/test/header:std_msgs/msg/Header',
-                             '/test/lines:wave_stereo_msgs/msg/WaveLineArray',
-                             '/test/other:std_msgs/msg/Header')
-    result = wave('play', str(bag), '--topics', '/test/header', '/test/lines', '--wait-for-subscribers', '5',
-                  timeout=60)
+    collector = start_helper(
+        'collect_topics.py',
+        str(out),
+        '12',
+        '/test/header:std_msgs/msg/Header',
+        '/test/lines:wave_stereo_msgs/msg/WaveLineArray',
+        '/test/other:std_msgs/msg/Header',
+    )
+    result = wave(
+        'play', str(bag), '--topics', '/test/header', '/test/lines', '--wait-for-subscribers', '5', timeout=60
+    )
     assert result.returncode == 0, result.stderr
     expected = sum(len(v) for v in stamps.values())
     # the player has returned; the collector may still be handing the last messages to its callback
@@ -145,8 +159,7 @@ def test_record_round_trip_of_every_custom_type(tmp_path):
     """Record each wave_stereo_msgs type live; rosbags and mcap-ros2-support read back equal fields."""
     publisher = start_helper('publish_samples.py', '6')
     bag = tmp_path / 'rec'
-    result = wave('record', str(bag), *[f'/sample/{n}' for n in sample_messages()], '--duration', '3.5',
-                  timeout=60)
+    result = wave('record', str(bag), *[f'/sample/{n}' for n in sample_messages()], '--duration', '3.5', timeout=60)
     publisher.wait(timeout=20)
     assert result.returncode == 0, result.stderr
     expected = {f'/sample/{name}': as_dict(msg) for name, msg in sample_messages().items()}
@@ -221,8 +234,9 @@ def test_bag_with_undefined_type_gives_one_clear_error(tmp_path):
     bag = tmp_path / 'alien'
     with Writer(bag, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
         conn = writer.add_connection('/alien', 'alien_msgs/msg/Thing', typestore=store)
-        writer.write(conn, 1, store.serialize_cdr(store.types['alien_msgs/msg/Thing'](value=1.0),
-                                                  'alien_msgs/msg/Thing'))
+        writer.write(
+            conn, 1, store.serialize_cdr(store.types['alien_msgs/msg/Thing'](value=1.0), 'alien_msgs/msg/Thing')
+        )
     assert_one_line_error(wave('play', str(bag)), 'alien_msgs/msg/Thing', '/alien')
 
 

@@ -1,4 +1,5 @@
 """Helpers for the end-to-end tests: run ./wave, start helper processes, build small bags."""
+
 from __future__ import annotations
 
 import os
@@ -12,14 +13,25 @@ HELPERS = Path(__file__).resolve().parent / 'helpers'
 
 def wave(*args: str, timeout: float = 120, env: dict | None = None) -> subprocess.CompletedProcess:
     """Run ``./wave ARGS`` and return the finished process (text output)."""
-    return subprocess.run([str(ROOT / 'wave'), *args], capture_output=True, text=True, timeout=timeout,
-                          env=env or os.environ.copy(), stdin=subprocess.DEVNULL)
+    return subprocess.run(
+        [str(ROOT / 'wave'), *args],
+        capture_output=True,
+        text=True,
+        timeout=timeout,
+        env=env or os.environ.copy(),
+        stdin=subprocess.DEVNULL,
+    )
 
 
 def start_helper(script: str, *args: str, env: dict | None = None) -> subprocess.Popen:
     """Start a helper script from tests/helpers and wait until it prints READY."""
-    proc = subprocess.Popen([sys.executable, str(HELPERS / script), *args], stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True, env=env or os.environ.copy())
+    proc = subprocess.Popen(
+        [sys.executable, str(HELPERS / script), *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env or os.environ.copy(),
+    )
     line = proc.stdout.readline()
     if line.strip() != 'READY':
         proc.kill()

@@ -4,6 +4,7 @@ usage: python collect_topics.py OUT.jsonl SECONDS TOPIC:TYPE [TOPIC:TYPE ...]
 Each line: {"topic", "index" (arrival order), "stamp_ns" (header stamp or null), "data" (CDR hex)}.
 Prints READY on stdout once subscribed; exits after SECONDS.
 """
+
 import json
 import sys
 import time
@@ -28,11 +29,12 @@ def main() -> None:
         header = getattr(msg, 'header', msg if hasattr(msg, 'frame_id') else None)
         stamp = None if header is None else header.stamp.sec * 1_000_000_000 + header.stamp.nanosec
         out.write(json.dumps({'topic': topic, 'index': counter[0], 'stamp_ns': stamp, 'data': data.hex()}) + '\n')
-        out.flush()   # a test may read the file while this process still runs
+        out.flush()  # a test may read the file while this process still runs
         counter[0] += 1
 
-    qos = QoSProfile(history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE,
-                     durability=DurabilityPolicy.VOLATILE)
+    qos = QoSProfile(
+        history=HistoryPolicy.KEEP_ALL, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
+    )
     for spec in specs:
         topic, msgtype = spec.split(':', 1)
         classes[topic] = import_message_type(msgtype)

@@ -4,6 +4,7 @@ usage: python publish_samples.py SECONDS
 Topics /sample/<TypeName>, reliable. The sample values come from helpers.samples, so the test
 that reads the recorded bag compares against the very same numbers.
 """
+
 import sys
 import time
 
@@ -19,9 +20,12 @@ def main() -> None:
     rclpy.init()
     node = rclpy.create_node('publish_samples')
     msgs = sample_messages()
-    pubs = {name: node.create_publisher(type(msg), f'/sample/{name}',
-                                        QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE))
-            for name, msg in msgs.items()}
+    pubs = {
+        name: node.create_publisher(
+            type(msg), f'/sample/{name}', QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+        )
+        for name, msg in msgs.items()
+    }
     print('READY', flush=True)
     end = time.monotonic() + seconds
     while time.monotonic() < end:

@@ -1,4 +1,5 @@
 """ament_python package horizon_imu."""
+
 from glob import glob
 
 from setuptools import find_packages, setup

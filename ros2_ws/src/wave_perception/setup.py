@@ -1,4 +1,5 @@
 """ament_python package wave_perception."""
+
 from glob import glob
 
 from setuptools import find_packages, setup

@@ -18,6 +18,7 @@ horizon message's pitch (positive = optical axis above the horizon) is the negat
 Stamps: camera stamps as published; IMU stamps on the IMU's clock, so that
 ``t_imu = t_camera + time_offset``.
 """
+
 from __future__ import annotations
 
 import math
@@ -34,24 +35,26 @@ from wave_perception.geometry.attitude import camera_up_from_horizon, imu_up_fro
 class AlignmentResult:
     """What the alignment found, and how well the model then fits."""
 
-    roll_offset: float       # rad, roll of the camera body in the IMU body frame
-    pitch_offset: float      # rad, pitch of the camera body in the IMU body frame (positive = looks down)
-    yaw_offset: float        # rad, weakly observable (only through the boat's tilting); not a calibration
-    time_offset: float       # s, IMU clock minus camera clock
-    correlation: float       # normalised correlation at the best lag, in [-1, 1]
-    residual_rms: float      # rad, angle between measured and predicted camera up vectors after the fit
-    n_frames: int            # horizon frames used in the final fit
-    n_rejected: int = 0      # horizon frames rejected as outliers
+    roll_offset: float  # rad, roll of the camera body in the IMU body frame
+    pitch_offset: float  # rad, pitch of the camera body in the IMU body frame (positive = looks down)
+    yaw_offset: float  # rad, weakly observable (only through the boat's tilting); not a calibration
+    time_offset: float  # s, IMU clock minus camera clock
+    correlation: float  # normalised correlation at the best lag, in [-1, 1]
+    residual_rms: float  # rad, angle between measured and predicted camera up vectors after the fit
+    n_frames: int  # horizon frames used in the final fit
+    n_rejected: int = 0  # horizon frames rejected as outliers
 
     def to_json(self) -> dict:
-        return {'roll_offset_deg': math.degrees(self.roll_offset),
-                'pitch_offset_deg': math.degrees(self.pitch_offset),
-                'time_offset_s': self.time_offset,
-                'yaw_offset_deg': math.degrees(self.yaw_offset),
-                'correlation': self.correlation,
-                'residual_rms_deg': math.degrees(self.residual_rms),
-                'n_frames': self.n_frames,
-                'n_rejected': self.n_rejected}
+        return {
+            'roll_offset_deg': math.degrees(self.roll_offset),
+            'pitch_offset_deg': math.degrees(self.pitch_offset),
+            'time_offset_s': self.time_offset,
+            'yaw_offset_deg': math.degrees(self.yaw_offset),
+            'correlation': self.correlation,
+            'residual_rms_deg': math.degrees(self.residual_rms),
+            'n_frames': self.n_frames,
+            'n_rejected': self.n_rejected,
+        }
 
 
 def _lowpass(x: np.ndarray, rate_hz: float, cutoff_hz: float) -> np.ndarray:
@@ -66,9 +69,15 @@ def _tilt_signals(up: np.ndarray) -> np.ndarray:
     return np.stack(rpy_from_up(up), axis=-1)
 
 
-def estimate_time_offset(t_cam: np.ndarray, up_cam: np.ndarray, t_imu: np.ndarray, up_imu: np.ndarray,
-                         max_offset_s: float = 0.5, step_s: float = 0.002,
-                         cutoff_hz: float | None = None) -> tuple[float, float]:
+def estimate_time_offset(
+    t_cam: np.ndarray,
+    up_cam: np.ndarray,
+    t_imu: np.ndarray,
+    up_imu: np.ndarray,
+    max_offset_s: float = 0.5,
+    step_s: float = 0.002,
+    cutoff_hz: float | None = None,
+) -> tuple[float, float]:
     """(lag, correlation): t_imu = t_cam + lag maximises the tilt-signal correlation."""
     rate_cam = 1.0 / float(np.median(np.diff(t_cam)))
     rate_imu = 1.0 / float(np.median(np.diff(t_imu)))
@@ -98,8 +107,9 @@ def estimate_time_offset(t_cam: np.ndarray, up_cam: np.ndarray, t_imu: np.ndarra
     return lag, float(scores[best])
 
 
-def fit_mounting(up_cam: np.ndarray, up_imu: np.ndarray, reject_sigma: float = 3.0,
-                 iterations: int = 4) -> tuple[Rotation, float, np.ndarray]:
+def fit_mounting(
+    up_cam: np.ndarray, up_imu: np.ndarray, reject_sigma: float = 3.0, iterations: int = 4
+) -> tuple[Rotation, float, np.ndarray]:
     """R_imu_cam minimising sum |u_cam - R^T u_imu|^2 (SVD), with outlier frames rejected.
 
     A horizon detector occasionally locks onto a wrong edge; such frames are dropped when
@@ -121,8 +131,14 @@ def fit_mounting(up_cam: np.ndarray, up_imu: np.ndarray, reject_sigma: float = 3
     return rot, float(np.sqrt(np.mean(angle[keep] ** 2))), keep
 
 
-def align(t_cam: np.ndarray, horizon_roll: np.ndarray, horizon_pitch: np.ndarray,
-          t_imu: np.ndarray, imu_quat_xyzw: np.ndarray, max_offset_s: float = 0.5) -> AlignmentResult:
+def align(
+    t_cam: np.ndarray,
+    horizon_roll: np.ndarray,
+    horizon_pitch: np.ndarray,
+    t_imu: np.ndarray,
+    imu_quat_xyzw: np.ndarray,
+    max_offset_s: float = 0.5,
+) -> AlignmentResult:
     """Full alignment from horizon attitudes (HorizonLine convention) and IMU orientations."""
     t_cam, t_imu = np.asarray(t_cam, float), np.asarray(t_imu, float)
     if len(t_cam) < 20:
@@ -147,5 +163,4 @@ def align(t_cam: np.ndarray, horizon_roll: np.ndarray, horizon_pitch: np.ndarray
         frames = np.zeros(len(t_cam), bool)
         frames[np.flatnonzero(inside)[keep]] = True
     yaw, pitch, roll = rot.as_euler('ZYX')
-    return AlignmentResult(float(roll), float(pitch), float(yaw), lag, corr, rms, int(keep.sum()),
-                           int((~keep).sum()))
+    return AlignmentResult(float(roll), float(pitch), float(yaw), lag, corr, rms, int(keep.sum()), int((~keep).sum()))

@@ -5,6 +5,7 @@ Reads the horizon (the bag's ``/horizon`` if a graph run recorded it, else detec
 (``/imu/data``) of a recording, aligns them (:mod:`horizon_imu.camera_imu`) and writes the
 result as JSON and as a ROS parameter file that the nodes load.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -24,9 +25,13 @@ from wave_perception.ros.images import image_to_array, to_gray
 from wave_perception.ros.messages import stamp_ns
 
 
-
-def read_recording(bag: str, horizon_topic: str = '/horizon', image_topic: str = '/stereo/left/image_raw',
-                   info_topic: str = '/stereo/left/camera_info', imu_topic: str = '/imu/data'):
+def read_recording(
+    bag: str,
+    horizon_topic: str = '/horizon',
+    image_topic: str = '/stereo/left/image_raw',
+    info_topic: str = '/stereo/left/camera_info',
+    imu_topic: str = '/imu/data',
+):
     """(t_cam s, roll, pitch, t_imu s, quats, horizon source) from a bag."""
     reader = open_bag(bag)
     topics = bag_topics(reader)
@@ -55,7 +60,7 @@ def read_recording(bag: str, horizon_topic: str = '/horizon', image_topic: str =
                 pitch.append(h.pitch)
         elif not use_recorded and conn.topic == image_topic:
             if detector is None:
-                continue   # camera_info comes with every frame; wait for it
+                continue  # camera_info comes with every frame; wait for it
             img = deserialize_message(bytes(data), Image)
             t = stamp_ns(img.header.stamp) / 1e9
             result = detector.detect(to_gray(image_to_array(img), img.encoding), t)
@@ -64,8 +69,14 @@ def read_recording(bag: str, horizon_topic: str = '/horizon', image_topic: str =
                 roll.append(result.roll)
                 pitch.append(result.pitch)
     order = np.argsort(t_imu)
-    return (np.array(t_cam), np.array(roll), np.array(pitch), np.array(t_imu)[order], np.array(quat)[order],
-            horizon_topic if use_recorded else f'detected in {image_topic}')
+    return (
+        np.array(t_cam),
+        np.array(roll),
+        np.array(pitch),
+        np.array(t_imu)[order],
+        np.array(quat)[order],
+        horizon_topic if use_recorded else f'detected in {image_topic}',
+    )
 
 
 def write_params(path: Path, result) -> None:
@@ -76,13 +87,17 @@ def write_params(path: Path, result) -> None:
         '/**:\n  ros__parameters:\n'
         f'    camera_imu_roll_offset: {result.roll_offset:.9f}\n'
         f'    camera_imu_pitch_offset: {result.pitch_offset:.9f}\n'
-        f'    camera_imu_time_offset: {result.time_offset:.6f}\n')
+        f'    camera_imu_time_offset: {result.time_offset:.6f}\n'
+    )
 
 
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog='wave calibrate camera-imu', description='Estimate the camera '
-                                     'mounting roll/pitch relative to the IMU and the camera-IMU clock offset '
-                                     'by comparing horizon-derived attitude with IMU attitude.')
+    parser = argparse.ArgumentParser(
+        prog='wave calibrate camera-imu',
+        description='Estimate the camera '
+        'mounting roll/pitch relative to the IMU and the camera-IMU clock offset '
+        'by comparing horizon-derived attitude with IMU attitude.',
+    )
     parser.add_argument('--bag', required=True, help='recording with /imu/data and /horizon or the left images')
     parser.add_argument('--json', type=Path, help='write the result as JSON')
     parser.add_argument('--params', type=Path, help='write a ROS parameter file (default: next to --json)')
@@ -91,11 +106,13 @@ def main(argv: list[str]) -> int:
     t_cam, roll, pitch, t_imu, quat, source = read_recording(args.bag)
     result = align(t_cam, roll, pitch, t_imu, quat, args.max_offset)
     out = {**result.to_json(), 'horizon_source': source}
-    print(f'camera-IMU alignment from {result.n_frames} horizon frames ({source}):\n'
-          f'  roll offset  {out["roll_offset_deg"]:+.3f} deg\n'
-          f'  pitch offset {out["pitch_offset_deg"]:+.3f} deg (positive = camera looks down)\n'
-          f'  clock offset {result.time_offset * 1000:+.1f} ms (IMU minus camera)\n'
-          f'  correlation {result.correlation:.3f}, residual {out["residual_rms_deg"]:.3f} deg rms')
+    print(
+        f'camera-IMU alignment from {result.n_frames} horizon frames ({source}):\n'
+        f'  roll offset  {out["roll_offset_deg"]:+.3f} deg\n'
+        f'  pitch offset {out["pitch_offset_deg"]:+.3f} deg (positive = camera looks down)\n'
+        f'  clock offset {result.time_offset * 1000:+.1f} ms (IMU minus camera)\n'
+        f'  correlation {result.correlation:.3f}, residual {out["residual_rms_deg"]:.3f} deg rms'
+    )
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)
         args.json.write_text(json.dumps(out, indent=1))

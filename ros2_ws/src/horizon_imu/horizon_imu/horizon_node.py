@@ -6,6 +6,7 @@ detector's 50 deg default field of view is used, with one warning, until a Camer
 arrives); publishes ``horizon`` (wave_stereo_msgs/HorizonLine, reliable, depth 10) with the
 image's header, ``valid = false`` when there is no horizon.
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -46,9 +47,14 @@ class HorizonNode(Node):
         self._warned_no_info = False
         # the first images often come before their camera_info: they wait for it, so that roll and
         # pitch do not depend on which arrived first
-        self.camera_info_wait = self.declare_parameter('camera_info_wait', 1.0, ParameterDescriptor(
-            description='s (wall clock) the first images wait for a camera_info before the default '
-                        'field of view is used')).value
+        self.camera_info_wait = self.declare_parameter(
+            'camera_info_wait',
+            1.0,
+            ParameterDescriptor(
+                description='s (wall clock) the first images wait for a camera_info before the default '
+                'field of view is used'
+            ),
+        ).value
         if not self.camera_info_wait >= 0:
             raise ValueError(f'camera_info_wait must be >= 0 s, got {self.camera_info_wait}')
         self._waiting = AwaitingInfo(maxlen=5)
@@ -61,11 +67,12 @@ class HorizonNode(Node):
 
     def _on_info(self, msg: CameraInfo) -> None:
         # rectified images are described by P; fall back to K for unrectified streams
-        fx, fy, cx, cy = (msg.p[0], msg.p[5], msg.p[2], msg.p[6]) if msg.p[0] > 0 else (
-            msg.k[0], msg.k[4], msg.k[2], msg.k[5])
+        fx, fy, cx, cy = (
+            (msg.p[0], msg.p[5], msg.p[2], msg.p[6]) if msg.p[0] > 0 else (msg.k[0], msg.k[4], msg.k[2], msg.k[5])
+        )
         if not (fx > 0 and fy > 0):
             self.drops.drop('stereo/left/camera_info', 'uncalibrated camera_info (fx or fy is 0)')
-            self._uncalibrated = True   # a camera_info came, but no intrinsics will: stop waiting
+            self._uncalibrated = True  # a camera_info came, but no intrinsics will: stop waiting
             for held in self._waiting.release():
                 self._detect(held)
             return

@@ -24,6 +24,7 @@ acceleration is the latest one from HIGHRES_IMU, else SCALED_IMU, else RAW_IMU
 Quaternions in this module are ``(w, x, y, z)`` tuples unless a name ends in ``_xyzw``.
 Times: ``*_ns`` are integer nanoseconds, ``time_boot_ms`` is the vehicle's boot clock.
 """
+
 from __future__ import annotations
 
 import math
@@ -41,19 +42,19 @@ Vec3 = tuple[float, float, float]
 Cov9 = tuple[float, float, float, float, float, float, float, float, float]
 
 # --- unit constants (MAVROS imu.cpp names in comments) ---------------------------------
-STANDARD_GRAVITY = 9.80665              # m/s^2
-MILLIG_TO_MS2 = STANDARD_GRAVITY / 1000.0   # mG -> m/s^2 (MILLIG_TO_MS2)
-MILLIMS2_TO_MS2 = 1.0e-3                # mm/s^2 -> m/s^2 (PX4 RAW_IMU; not used, see below)
-MILLIRAD_TO_RAD = 1.0e-3                # mrad/s -> rad/s (MILLIRS_TO_RADSEC)
-GAUSS_TO_TESLA = 1.0e-4                 # gauss -> T (HIGHRES_IMU)
+STANDARD_GRAVITY = 9.80665  # m/s^2
+MILLIG_TO_MS2 = STANDARD_GRAVITY / 1000.0  # mG -> m/s^2 (MILLIG_TO_MS2)
+MILLIMS2_TO_MS2 = 1.0e-3  # mm/s^2 -> m/s^2 (PX4 RAW_IMU; not used, see below)
+MILLIRAD_TO_RAD = 1.0e-3  # mrad/s -> rad/s (MILLIRS_TO_RADSEC)
+GAUSS_TO_TESLA = 1.0e-4  # gauss -> T (HIGHRES_IMU)
 # SCALED_IMU*/RAW_IMU magnetic field is in mgauss: 1 mgauss = 1e-7 T. MAVROS multiplies by
 # 1000 here (its MILLIT_TO_TESLA), which is off by 1e10; we use the physical factor.
 MILLIGAUSS_TO_TESLA = 1.0e-7
 
 # MAVROS parameter defaults (imu plugin): standard deviations.
-DEFAULT_ORIENTATION_STDEV = 1.0                           # rad
-DEFAULT_ANGULAR_VELOCITY_STDEV = 0.02 * math.pi / 180.0   # rad/s
-DEFAULT_LINEAR_ACCELERATION_STDEV = 0.0003                # m/s^2
+DEFAULT_ORIENTATION_STDEV = 1.0  # rad
+DEFAULT_ANGULAR_VELOCITY_STDEV = 0.02 * math.pi / 180.0  # rad/s
+DEFAULT_LINEAR_ACCELERATION_STDEV = 0.0003  # m/s^2
 
 MAV_AUTOPILOT_ARDUPILOTMEGA = 3
 MAV_AUTOPILOT_INVALID = 8
@@ -61,8 +62,15 @@ MAV_TYPE_GCS = 6
 MAV_TYPE_ONBOARD_CONTROLLER = 18
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MAV_COMP_ID_ONBOARD_COMPUTER = 191
-MAV_RESULT_NAMES = {0: 'ACCEPTED', 1: 'TEMPORARILY_REJECTED', 2: 'DENIED',
-                    3: 'UNSUPPORTED', 4: 'FAILED', 5: 'IN_PROGRESS', 6: 'CANCELLED'}
+MAV_RESULT_NAMES = {
+    0: 'ACCEPTED',
+    1: 'TEMPORARILY_REJECTED',
+    2: 'DENIED',
+    3: 'UNSUPPORTED',
+    4: 'FAILED',
+    5: 'IN_PROGRESS',
+    6: 'CANCELLED',
+}
 
 # ATTITUDE time_boot_ms going back by more than this is a reboot, not a late packet.
 REBOOT_BACKSTEP_MS = 10_000
@@ -80,20 +88,24 @@ def quat_from_rpy(roll: float, pitch: float, yaw: float) -> Quat:
     cr, sr = math.cos(roll / 2.0), math.sin(roll / 2.0)
     cp, sp = math.cos(pitch / 2.0), math.sin(pitch / 2.0)
     cy, sy = math.cos(yaw / 2.0), math.sin(yaw / 2.0)
-    return (cr * cp * cy + sr * sp * sy,
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy)
+    return (
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    )
 
 
 def quat_multiply(a: Quat, b: Quat) -> Quat:
     """Hamilton product a * b (apply b first, then a), both (w, x, y, z)."""
     aw, ax, ay, az = a
     bw, bx, by, bz = b
-    return (aw * bw - ax * bx - ay * by - az * bz,
-            aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw)
+    return (
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    )
 
 
 def quat_conjugate(q: Quat) -> Quat:
@@ -137,8 +149,7 @@ def ned_frd_to_enu_flu(q_ned_frd: Quat) -> Quat:
 
 def enu_flu_to_ned_frd(q_enu_flu: Quat) -> Quat:
     """Inverse of :func:`ned_frd_to_enu_flu`."""
-    return quat_multiply(quat_multiply(quat_conjugate(Q_NED_ENU), q_enu_flu),
-                         quat_conjugate(Q_FRD_FLU))
+    return quat_multiply(quat_multiply(quat_conjugate(Q_NED_ENU), q_enu_flu), quat_conjugate(Q_FRD_FLU))
 
 
 def frd_to_flu(v: Sequence[float]) -> Vec3:
@@ -168,11 +179,11 @@ def covariance_from_stdev(stdev: float) -> Cov9:
 class RawImuSample:
     """One inertial/magnetic measurement, SI units, base_link FLU axes."""
 
-    source: str                      # MAVLink message name it came from
-    recv_ns: int                     # local receive time (or log time) [ns]
-    gyro_flu: Optional[Vec3]         # rad/s, None if the message had no valid gyro
-    accel_flu: Optional[Vec3]        # m/s^2 (specific force, +z up at rest), None if unknown
-    mag_flu: Optional[Vec3]          # T, None if absent
+    source: str  # MAVLink message name it came from
+    recv_ns: int  # local receive time (or log time) [ns]
+    gyro_flu: Optional[Vec3]  # rad/s, None if the message had no valid gyro
+    accel_flu: Optional[Vec3]  # m/s^2 (specific force, +z up at rest), None if unknown
+    mag_flu: Optional[Vec3]  # T, None if absent
 
 
 def _finite(values: Iterable[float]) -> bool:
@@ -183,10 +194,8 @@ def scaled_imu_to_si(msg: Any, recv_ns: int = 0) -> RawImuSample:
     """SCALED_IMU / SCALED_IMU2 / SCALED_IMU3 (mG, mrad/s, mgauss, FRD) -> SI, FLU."""
     acc = (msg.xacc * MILLIG_TO_MS2, msg.yacc * MILLIG_TO_MS2, msg.zacc * MILLIG_TO_MS2)
     gyr = (msg.xgyro * MILLIRAD_TO_RAD, msg.ygyro * MILLIRAD_TO_RAD, msg.zgyro * MILLIRAD_TO_RAD)
-    mag = (msg.xmag * MILLIGAUSS_TO_TESLA, msg.ymag * MILLIGAUSS_TO_TESLA,
-           msg.zmag * MILLIGAUSS_TO_TESLA)
-    return RawImuSample(msg.get_type(), int(recv_ns), frd_to_flu(gyr), frd_to_flu(acc),
-                        frd_to_flu(mag))
+    mag = (msg.xmag * MILLIGAUSS_TO_TESLA, msg.ymag * MILLIGAUSS_TO_TESLA, msg.zmag * MILLIGAUSS_TO_TESLA)
+    return RawImuSample(msg.get_type(), int(recv_ns), frd_to_flu(gyr), frd_to_flu(acc), frd_to_flu(mag))
 
 
 def raw_imu_to_si(msg: Any, autopilot: Optional[int], recv_ns: int = 0) -> RawImuSample:
@@ -210,8 +219,7 @@ def highres_imu_to_si(msg: Any, recv_ns: int = 0) -> RawImuSample:
         gyro = frd_to_flu((msg.xgyro, msg.ygyro, msg.zgyro))
         accel = frd_to_flu((msg.xacc, msg.yacc, msg.zacc))
     if upd & (0b111 << 6):
-        mag = frd_to_flu((msg.xmag * GAUSS_TO_TESLA, msg.ymag * GAUSS_TO_TESLA,
-                          msg.zmag * GAUSS_TO_TESLA))
+        mag = frd_to_flu((msg.xmag * GAUSS_TO_TESLA, msg.ymag * GAUSS_TO_TESLA, msg.zmag * GAUSS_TO_TESLA))
     return RawImuSample('HIGHRES_IMU', int(recv_ns), gyro, accel, mag)
 
 
@@ -259,14 +267,20 @@ class ClockOffsetEstimator:
 
     SOURCES = ('timesync', 'system_time', 'receive_time', 'none')
 
-    def __init__(self, *, max_rtt_ns: int = 50_000_000, outlier_gate_ns: int = 10_000_000,
-                 min_samples: int = 5, window: int = 32, reset_after: int = 5,
-                 timesync_timeout_ns: int = 10_000_000_000,
-                 receive_window_ns: int = 30_000_000_000,
-                 max_system_time_skew_ns: Optional[int] = 1_000_000_000) -> None:
+    def __init__(
+        self,
+        *,
+        max_rtt_ns: int = 50_000_000,
+        outlier_gate_ns: int = 10_000_000,
+        min_samples: int = 5,
+        window: int = 32,
+        reset_after: int = 5,
+        timesync_timeout_ns: int = 10_000_000_000,
+        receive_window_ns: int = 30_000_000_000,
+        max_system_time_skew_ns: Optional[int] = 1_000_000_000,
+    ) -> None:
         if max_rtt_ns <= 0 or outlier_gate_ns <= 0 or min_samples < 1 or window < min_samples:
-            raise ValueError('clock sync: max_rtt_ns, outlier_gate_ns > 0 and '
-                             '1 <= min_samples <= window required')
+            raise ValueError('clock sync: max_rtt_ns, outlier_gate_ns > 0 and 1 <= min_samples <= window required')
         self.max_rtt_ns = int(max_rtt_ns)
         self.outlier_gate_ns = int(outlier_gate_ns)
         self.min_samples = int(min_samples)
@@ -282,7 +296,7 @@ class ClockOffsetEstimator:
     def reset(self) -> None:
         """Forget everything (new link / vehicle reboot)."""
         self._ts: Deque[tuple[int, int, int]] = deque(maxlen=self.window)  # (t_local, m, rtt)
-        self._ts_fit: Optional[tuple[int, float, int]] = None   # (a [ns], b, t_ref [ns])
+        self._ts_fit: Optional[tuple[int, float, int]] = None  # (a [ns], b, t_ref [ns])
         self._ts_last_ns: Optional[int] = None
         self._ts_pending: Deque[int] = deque(maxlen=64)
         self._ts_outliers: list[int] = []
@@ -317,8 +331,10 @@ class ClockOffsetEstimator:
             pred = self._timesync_offset_at(int(now_ns))
             if abs(m - pred) > self.outlier_gate_ns:
                 self._ts_outliers.append(m)
-                if (len(self._ts_outliers) >= self.reset_after and
-                        max(self._ts_outliers) - min(self._ts_outliers) <= self.outlier_gate_ns):
+                if (
+                    len(self._ts_outliers) >= self.reset_after
+                    and max(self._ts_outliers) - min(self._ts_outliers) <= self.outlier_gate_ns
+                ):
                     # Consistent new offset: the vehicle clock jumped. Restart from these.
                     self.stats.timesync_resets += 1
                     self._ts.clear()
@@ -338,7 +354,7 @@ class ClockOffsetEstimator:
 
     def _refit(self) -> None:
         pts = sorted(self._ts, key=lambda s: s[2])
-        keep = pts[:max(1, (len(pts) + 1) // 2)]   # lowest-RTT half
+        keep = pts[: max(1, (len(pts) + 1) // 2)]  # lowest-RTT half
         # Work relative to a reference sample: offsets are ~1e18 ns, beyond float64's
         # integer precision, so only the small differences go through floats.
         t_ref, m_ref = keep[0][0], keep[0][1]
@@ -350,7 +366,7 @@ class ClockOffsetEstimator:
         if n >= 4 and (max(ts) - min(ts)) >= 5e9:
             var_t = sum((t - mean_t) ** 2 for t in ts)
             b = sum((t - mean_t) * (mm - mean_m) for t, mm in zip(ts, ms)) / var_t
-            b = max(-1e-3, min(1e-3, b))   # a crystal drifts < 1000 ppm
+            b = max(-1e-3, min(1e-3, b))  # a crystal drifts < 1000 ppm
         else:
             b = 0.0
         self._ts_fit = (m_ref + int(round(mean_m - b * mean_t)), b, t_ref)
@@ -402,8 +418,12 @@ class ClockOffsetEstimator:
     def source(self) -> str:
         """Which source :meth:`to_local_ns` uses now (see class docstring)."""
         now = self._last_now_ns
-        if (self._ts_fit is not None and self._ts_last_ns is not None and now is not None and
-                now - self._ts_last_ns <= self.timesync_timeout_ns):
+        if (
+            self._ts_fit is not None
+            and self._ts_last_ns is not None
+            and now is not None
+            and now - self._ts_last_ns <= self.timesync_timeout_ns
+        ):
             return 'timesync'
         if self._system_time_offset() is not None:
             return 'system_time'
@@ -447,19 +467,18 @@ class ImuConfig:
     """Settings of :class:`MavlinkImuConverter` (MAVROS imu plugin parameter defaults)."""
 
     frame_id: str = 'base_link'
-    orientation_stdev: float = DEFAULT_ORIENTATION_STDEV               # rad
-    angular_velocity_stdev: float = DEFAULT_ANGULAR_VELOCITY_STDEV     # rad/s
-    linear_acceleration_stdev: float = DEFAULT_LINEAR_ACCELERATION_STDEV   # m/s^2
+    orientation_stdev: float = DEFAULT_ORIENTATION_STDEV  # rad
+    angular_velocity_stdev: float = DEFAULT_ANGULAR_VELOCITY_STDEV  # rad/s
+    linear_acceleration_stdev: float = DEFAULT_LINEAR_ACCELERATION_STDEV  # m/s^2
     # Acceleration older than this (local receive time) is reported as unknown.
     # 0 = never expire (MAVROS behaviour).
     accel_max_age_s: float = 0.5
-    target_system: int = 0      # 0 = lock onto the first autopilot heartbeat's system id
+    target_system: int = 0  # 0 = lock onto the first autopilot heartbeat's system id
 
     def __post_init__(self) -> None:
         if not self.frame_id:
             raise ValueError('frame_id must not be empty')
-        for name in ('orientation_stdev', 'angular_velocity_stdev',
-                     'linear_acceleration_stdev', 'accel_max_age_s'):
+        for name in ('orientation_stdev', 'angular_velocity_stdev', 'linear_acceleration_stdev', 'accel_max_age_s'):
             v = getattr(self, name)
             if not math.isfinite(v) or v < 0.0:
                 raise ValueError(f'{name} must be finite and >= 0, got {v}')
@@ -471,21 +490,21 @@ class ImuConfig:
 class ImuSample:
     """One /imu/data sample: base_link (FLU) attitude in ENU, per REP-103 as MAVROS."""
 
-    stamp_ns: int                    # local/ROS time of the attitude estimate [ns]
-    time_source: str                 # ClockOffsetEstimator source used for stamp_ns
-    time_boot_ms: int                # vehicle boot time of the attitude message [ms]
-    recv_ns: int                     # local receive (or log) time [ns]
+    stamp_ns: int  # local/ROS time of the attitude estimate [ns]
+    time_source: str  # ClockOffsetEstimator source used for stamp_ns
+    time_boot_ms: int  # vehicle boot time of the attitude message [ms]
+    recv_ns: int  # local receive (or log) time [ns]
     frame_id: str
-    source: str                      # 'ATTITUDE' or 'ATTITUDE_QUATERNION'
-    orientation_xyzw: Quat           # ENU <- base_link FLU, (x, y, z, w) like geometry_msgs
-    angular_velocity_flu: Vec3       # rad/s in base_link FLU
-    linear_acceleration_flu: Vec3    # m/s^2 in FLU; zeros when unknown (see covariance)
-    orientation_covariance: Cov9     # rad^2, row-major
-    angular_velocity_covariance: Cov9      # (rad/s)^2
-    linear_acceleration_covariance: Cov9   # (m/s^2)^2; [0] = -1 when unknown
-    rpy_ned_frd: Vec3                # roll, pitch, yaw [rad] as the autopilot reports them
-    rpy_enu_flu: Vec3                # roll, pitch, yaw [rad] of the published quaternion
-    out_of_order: bool               # vehicle time not after the previous sample's
+    source: str  # 'ATTITUDE' or 'ATTITUDE_QUATERNION'
+    orientation_xyzw: Quat  # ENU <- base_link FLU, (x, y, z, w) like geometry_msgs
+    angular_velocity_flu: Vec3  # rad/s in base_link FLU
+    linear_acceleration_flu: Vec3  # m/s^2 in FLU; zeros when unknown (see covariance)
+    orientation_covariance: Cov9  # rad^2, row-major
+    angular_velocity_covariance: Cov9  # (rad/s)^2
+    linear_acceleration_covariance: Cov9  # (m/s^2)^2; [0] = -1 when unknown
+    rpy_ned_frd: Vec3  # roll, pitch, yaw [rad] as the autopilot reports them
+    rpy_enu_flu: Vec3  # roll, pitch, yaw [rad] of the published quaternion
+    out_of_order: bool  # vehicle time not after the previous sample's
 
 
 @dataclass
@@ -513,8 +532,7 @@ class MavlinkImuConverter:
     update the stored linear acceleration; SYSTEM_TIME / TIMESYNC feed the clock.
     """
 
-    def __init__(self, config: ImuConfig | None = None,
-                 clock: ClockOffsetEstimator | None = None) -> None:
+    def __init__(self, config: ImuConfig | None = None, clock: ClockOffsetEstimator | None = None) -> None:
         self.config = config or ImuConfig()
         self.clock = clock or ClockOffsetEstimator()
         self.stats = ConverterStats()
@@ -540,14 +558,14 @@ class MavlinkImuConverter:
     def _accel(self, recv_ns: int) -> tuple[Vec3, Cov9]:
         a = self.last_accel
         max_age = self.config.accel_max_age_s
-        if a is None or a.accel_flu is None or (
-                max_age > 0.0 and recv_ns - a.recv_ns > max_age * 1e9):
+        if a is None or a.accel_flu is None or (max_age > 0.0 and recv_ns - a.recv_ns > max_age * 1e9):
             unknown = (-1.0,) + self.linear_acceleration_cov[1:]
             return (0.0, 0.0, 0.0), unknown  # type: ignore[return-value]
         return a.accel_flu, self.linear_acceleration_cov
 
-    def _make_sample(self, source: str, time_boot_ms: int, recv_ns: int, q_ned_frd: Quat,
-                     rates_frd: Vec3, rpy_ned: Vec3) -> ImuSample:
+    def _make_sample(
+        self, source: str, time_boot_ms: int, recv_ns: int, q_ned_frd: Quat, rates_frd: Vec3, rpy_ned: Vec3
+    ) -> ImuSample:
         out_of_order = False
         if self.last_boot_ms is not None:
             if time_boot_ms + REBOOT_BACKSTEP_MS < self.last_boot_ms:
@@ -567,15 +585,22 @@ class MavlinkImuConverter:
         accel, accel_cov = self._accel(recv_ns)
         self.stats.samples += 1
         return ImuSample(
-            stamp_ns=int(stamp_ns), time_source=tsrc, time_boot_ms=int(time_boot_ms),
-            recv_ns=int(recv_ns), frame_id=self.config.frame_id, source=source,
+            stamp_ns=int(stamp_ns),
+            time_source=tsrc,
+            time_boot_ms=int(time_boot_ms),
+            recv_ns=int(recv_ns),
+            frame_id=self.config.frame_id,
+            source=source,
             orientation_xyzw=(q[1], q[2], q[3], q[0]),
             angular_velocity_flu=frd_to_flu(rates_frd),
             linear_acceleration_flu=accel,
             orientation_covariance=self.orientation_cov,
             angular_velocity_covariance=self.angular_velocity_cov,
             linear_acceleration_covariance=accel_cov,
-            rpy_ned_frd=rpy_ned, rpy_enu_flu=rpy_from_quat(q), out_of_order=out_of_order)
+            rpy_ned_frd=rpy_ned,
+            rpy_enu_flu=rpy_from_quat(q),
+            out_of_order=out_of_order,
+        )
 
     # -- main entry -------------------------------------------------------------------
     def feed(self, msg: Any, recv_ns: int) -> Optional[ImuSample]:
@@ -586,8 +611,11 @@ class MavlinkImuConverter:
             return None
         src_sys = msg.get_srcSystem()
         if mtype == 'HEARTBEAT':
-            if (msg.autopilot != MAV_AUTOPILOT_INVALID and msg.type != MAV_TYPE_GCS and
-                    (self.target_system == 0 or src_sys == self.target_system)):
+            if (
+                msg.autopilot != MAV_AUTOPILOT_INVALID
+                and msg.type != MAV_TYPE_GCS
+                and (self.target_system == 0 or src_sys == self.target_system)
+            ):
                 self.target_system = src_sys
                 self.autopilot = int(msg.autopilot)
             return None
@@ -609,17 +637,27 @@ class MavlinkImuConverter:
             self.stats.dropped_nonfinite += 1
             return None
         tol = 1e-3
-        if (abs(msg.roll) > math.pi + tol or abs(msg.pitch) > math.pi / 2 + tol or
-                abs(msg.yaw) > 2 * math.pi + tol or max(abs(v) for v in vals[3:]) > 100.0):
+        if (
+            abs(msg.roll) > math.pi + tol
+            or abs(msg.pitch) > math.pi / 2 + tol
+            or abs(msg.yaw) > 2 * math.pi + tol
+            or max(abs(v) for v in vals[3:]) > 100.0
+        ):
             self.stats.dropped_out_of_range += 1
             return None
         rpy = (float(msg.roll), float(msg.pitch), float(msg.yaw))
-        return self._make_sample('ATTITUDE', int(msg.time_boot_ms), recv_ns, quat_from_rpy(*rpy),
-                                 (msg.rollspeed, msg.pitchspeed, msg.yawspeed), rpy)
+        return self._make_sample(
+            'ATTITUDE',
+            int(msg.time_boot_ms),
+            recv_ns,
+            quat_from_rpy(*rpy),
+            (msg.rollspeed, msg.pitchspeed, msg.yawspeed),
+            rpy,
+        )
 
     def _on_attitude_quaternion(self, msg: Any, recv_ns: int) -> Optional[ImuSample]:
         self.stats.attitude_quaternion += 1
-        q = (msg.q1, msg.q2, msg.q3, msg.q4)   # MAVLink order: w, x, y, z
+        q = (msg.q1, msg.q2, msg.q3, msg.q4)  # MAVLink order: w, x, y, z
         rates = (msg.rollspeed, msg.pitchspeed, msg.yawspeed)
         if not _finite(q + rates):
             self.stats.dropped_nonfinite += 1
@@ -630,8 +668,7 @@ class MavlinkImuConverter:
             return None
         self.has_att_quat = True
         qn = quat_normalize(q)
-        return self._make_sample('ATTITUDE_QUATERNION', int(msg.time_boot_ms), recv_ns, qn,
-                                 rates, rpy_from_quat(qn))
+        return self._make_sample('ATTITUDE_QUATERNION', int(msg.time_boot_ms), recv_ns, qn, rates, rpy_from_quat(qn))
 
     def _store_raw(self, sample: RawImuSample) -> None:
         vals = [c for v in (sample.gyro_flu, sample.accel_flu, sample.mag_flu) if v for c in v]
@@ -695,9 +732,9 @@ class MavlinkImuConverter:
 class ConnectionSpec:
     """A parsed connection string."""
 
-    kind: str          # 'serial' | 'udpin' | 'udpout' | 'tcp' | 'tlog'
-    device: str        # pymavlink device string
-    baud: int          # serial only
+    kind: str  # 'serial' | 'udpin' | 'udpout' | 'tcp' | 'tlog'
+    device: str  # pymavlink device string
+    baud: int  # serial only
 
 
 def parse_connection(connection: str, baud: int = 57600) -> ConnectionSpec:
@@ -716,7 +753,7 @@ def parse_connection(connection: str, baud: int = 57600) -> ConnectionSpec:
         return ConnectionSpec('tlog', path, 0)
     for kind in ('udpin', 'udpout', 'udp', 'tcp'):
         if s.startswith(kind + ':'):
-            rest = s[len(kind) + 1:]
+            rest = s[len(kind) + 1 :]
             host, sep, port = rest.rpartition(':')
             if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
                 raise ValueError(f'connection {s!r}: expected {kind}:HOST:PORT with port 1..65535')
@@ -732,8 +769,9 @@ def parse_connection(connection: str, baud: int = 57600) -> ConnectionSpec:
         return ConnectionSpec('serial', s, int(baud))
     if s.startswith('/') or s.upper().startswith('COM'):
         return ConnectionSpec('serial', s, int(baud))
-    raise ValueError(f'connection {s!r} not understood (use serial:/dev/..., udpin:H:P, '
-                     'udpout:H:P, tcp:H:P or a .tlog path)')
+    raise ValueError(
+        f'connection {s!r} not understood (use serial:/dev/..., udpin:H:P, udpout:H:P, tcp:H:P or a .tlog path)'
+    )
 
 
 @dataclass(frozen=True)
@@ -758,9 +796,15 @@ class MavlinkLink:
     """A pymavlink connection (serial, UDP, TCP or .tlog replay) with the handful of
     operations the IMU node needs. Not thread-safe: use it from one thread."""
 
-    def __init__(self, connection: str, baud: int = 57600, *, source_system: int = 255,
-                 source_component: int = MAV_COMP_ID_ONBOARD_COMPUTER,
-                 clock_ns: Callable[[], int] = time.time_ns) -> None:
+    def __init__(
+        self,
+        connection: str,
+        baud: int = 57600,
+        *,
+        source_system: int = 255,
+        source_component: int = MAV_COMP_ID_ONBOARD_COMPUTER,
+        clock_ns: Callable[[], int] = time.time_ns,
+    ) -> None:
         self.spec = parse_connection(connection, baud)
         self.source_system = int(source_system)
         self.source_component = int(source_component)
@@ -781,15 +825,14 @@ class MavlinkLink:
         self.close()
         self.eof = False
         self._pending.clear()
-        kw: dict[str, Any] = dict(source_system=self.source_system,
-                                  source_component=self.source_component)
+        kw: dict[str, Any] = dict(source_system=self.source_system, source_component=self.source_component)
         if self.spec.kind == 'serial':
             kw['baud'] = self.spec.baud
         try:
             self.conn = mavutil.mavlink_connection(self.spec.device, **kw)
         except (socket.error, OSError) as exc:
             raise OSError(f'cannot open {self.spec.device}: {exc}') from exc
-        except Exception as exc:   # pyserial raises SerialException (an OSError in new versions)
+        except Exception as exc:  # pyserial raises SerialException (an OSError in new versions)
             raise OSError(f'cannot open {self.spec.device}: {exc}') from exc
 
     def close(self) -> None:
@@ -797,7 +840,7 @@ class MavlinkLink:
         if self.conn is not None:
             try:
                 self.conn.close()
-            except Exception:   # closing a dead serial port may raise; nothing to do
+            except Exception:  # closing a dead serial port may raise; nothing to do
                 pass
             self.conn = None
 
@@ -840,14 +883,11 @@ class MavlinkLink:
             while True:
                 r = self._read_one(deadline)
                 if r is None:
-                    raise TimeoutError(f'no autopilot HEARTBEAT on {self.spec.device} '
-                                       f'within {timeout_s:.1f} s')
+                    raise TimeoutError(f'no autopilot HEARTBEAT on {self.spec.device} within {timeout_s:.1f} s')
                 skipped.append(r)
                 m = r.msg
-                if (m.get_type() == 'HEARTBEAT' and m.type != MAV_TYPE_GCS and
-                        m.autopilot != MAV_AUTOPILOT_INVALID):
-                    self.target = HeartbeatInfo(m.get_srcSystem(), m.get_srcComponent(),
-                                                int(m.autopilot), int(m.type))
+                if m.get_type() == 'HEARTBEAT' and m.type != MAV_TYPE_GCS and m.autopilot != MAV_AUTOPILOT_INVALID:
+                    self.target = HeartbeatInfo(m.get_srcSystem(), m.get_srcComponent(), int(m.autopilot), int(m.type))
                     if self.conn is not None and hasattr(self.conn, 'target_system'):
                         self.conn.target_system = self.target.system
                         self.conn.target_component = self.target.component
@@ -855,8 +895,7 @@ class MavlinkLink:
         finally:
             self._pending.extendleft(reversed(skipped))
 
-    def set_message_interval(self, message_id: int, rate_hz: float, timeout_s: float = 1.0,
-                             retries: int = 3) -> int:
+    def set_message_interval(self, message_id: int, rate_hz: float, timeout_s: float = 1.0, retries: int = 3) -> int:
         """Ask for ``message_id`` at ``rate_hz`` (0 = autopilot default, < 0 = stop) with
         COMMAND_LONG MAV_CMD_SET_MESSAGE_INTERVAL; return the COMMAND_ACK MAV_RESULT.
         TimeoutError when no ACK comes after ``retries`` tries; ValueError for a replay."""
@@ -872,8 +911,18 @@ class MavlinkLink:
             interval_us = -1.0
         for attempt in range(max(1, retries)):
             self.conn.mav.command_long_send(
-                self.target.system, self.target.component, MAV_CMD_SET_MESSAGE_INTERVAL,
-                attempt, float(message_id), float(interval_us), 0, 0, 0, 0, 0)
+                self.target.system,
+                self.target.component,
+                MAV_CMD_SET_MESSAGE_INTERVAL,
+                attempt,
+                float(message_id),
+                float(interval_us),
+                0,
+                0,
+                0,
+                0,
+                0,
+            )
             deadline = time.monotonic() + timeout_s
             while True:
                 r = self._read_wire(deadline)
@@ -884,8 +933,7 @@ class MavlinkLink:
                     return int(m.result)
                 # Keep everything else (attitudes!) for recv().
                 self._pending.append(r)
-        raise TimeoutError(f'no COMMAND_ACK for SET_MESSAGE_INTERVAL({message_id}) '
-                           f'after {max(1, retries)} tries')
+        raise TimeoutError(f'no COMMAND_ACK for SET_MESSAGE_INTERVAL({message_id}) after {max(1, retries)} tries')
 
     def _read_wire(self, deadline: float) -> Optional[Received]:
         """Like _read_one but bypassing the buffer of held-back messages."""
@@ -942,15 +990,39 @@ def benchmark_convert_tlog(path: str) -> dict[str, float]:
     conv = MavlinkImuConverter()
     n = sum(conv.feed(r.msg, r.recv_ns) is not None for r in msgs)
     t2 = time.perf_counter()
-    return {'messages': float(len(msgs)), 'samples': float(n), 'read_s': t1 - t0,
-            'convert_s': t2 - t1, 'convert_us_per_message': 1e6 * (t2 - t1) / max(1, len(msgs))}
+    return {
+        'messages': float(len(msgs)),
+        'samples': float(n),
+        'read_s': t1 - t0,
+        'convert_s': t2 - t1,
+        'convert_us_per_message': 1e6 * (t2 - t1) / max(1, len(msgs)),
+    }
 
 
-__all__ = ['benchmark_convert_tlog', 
-    'ClockOffsetEstimator', 'ClockSyncStats', 'ConnectionSpec', 'ConverterStats',
-    'HeartbeatInfo', 'ImuConfig', 'ImuSample', 'MavlinkImuConverter', 'MavlinkLink',
-    'RawImuSample', 'Received', 'convert_tlog', 'covariance_from_stdev', 'enu_flu_to_ned_frd',
-    'frd_to_flu', 'highres_imu_to_si', 'ned_frd_to_enu_flu', 'parse_connection',
-    'quat_from_rpy', 'quat_multiply', 'raw_imu_to_si', 'read_tlog', 'rpy_from_quat',
+__all__ = [
+    'benchmark_convert_tlog',
+    'ClockOffsetEstimator',
+    'ClockSyncStats',
+    'ConnectionSpec',
+    'ConverterStats',
+    'HeartbeatInfo',
+    'ImuConfig',
+    'ImuSample',
+    'MavlinkImuConverter',
+    'MavlinkLink',
+    'RawImuSample',
+    'Received',
+    'convert_tlog',
+    'covariance_from_stdev',
+    'enu_flu_to_ned_frd',
+    'frd_to_flu',
+    'highres_imu_to_si',
+    'ned_frd_to_enu_flu',
+    'parse_connection',
+    'quat_from_rpy',
+    'quat_multiply',
+    'raw_imu_to_si',
+    'read_tlog',
+    'rpy_from_quat',
     'scaled_imu_to_si',
 ]

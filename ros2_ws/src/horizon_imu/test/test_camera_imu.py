@@ -1,4 +1,5 @@
 """Camera-IMU alignment on scripted boat motion with known mounting and clock offset."""
+
 from __future__ import annotations
 
 import math
@@ -10,8 +11,7 @@ from scipy.spatial.transform import Rotation
 from horizon_imu.camera_imu import align
 
 
-def _scene(mount_roll_deg, mount_pitch_deg, clock_offset_s, noise_deg=0.05, outliers=0.1, seed=0,
-           duration=30.0):
+def _scene(mount_roll_deg, mount_pitch_deg, clock_offset_s, noise_deg=0.05, outliers=0.1, seed=0, duration=30.0):
     """Boat motion (sum of sines), IMU body = boat; camera body = boat rotated by the mounting."""
     rng = np.random.default_rng(seed)
 
@@ -23,13 +23,13 @@ def _scene(mount_roll_deg, mount_pitch_deg, clock_offset_s, noise_deg=0.05, outl
 
     mount = Rotation.from_euler('ZYX', [0.0, math.radians(mount_pitch_deg), math.radians(mount_roll_deg)])
     t_imu = np.arange(0, duration, 1 / 50)
-    q_imu = boat(t_imu).as_quat()                      # IMU stamps on its own clock
+    q_imu = boat(t_imu).as_quat()  # IMU stamps on its own clock
     t_cam = np.arange(0.5, duration - 0.5, 1 / 10)
-    r_cam = boat(t_cam + clock_offset_s) * mount        # the same instant, seen by the camera
+    r_cam = boat(t_cam + clock_offset_s) * mount  # the same instant, seen by the camera
     up = r_cam.inv().apply([0, 0, 1])
     roll = np.arctan2(up[:, 1], up[:, 2]) + np.radians(noise_deg) * rng.standard_normal(len(t_cam))
     pitch_down = np.arcsin(-up[:, 0]) + np.radians(noise_deg) * rng.standard_normal(len(t_cam))
-    bad = rng.random(len(t_cam)) < outliers             # the detector locked onto a wrong edge
+    bad = rng.random(len(t_cam)) < outliers  # the detector locked onto a wrong edge
     pitch_down[bad] += np.radians(rng.uniform(1, 4, bad.sum()))
     return t_cam, roll, -pitch_down, t_imu, q_imu
 
@@ -40,7 +40,7 @@ def test_recovers_mounting_and_clock_offset(mount_roll, mount_pitch, offset):
     assert math.degrees(result.roll_offset) == pytest.approx(mount_roll, abs=0.05)
     assert math.degrees(result.pitch_offset) == pytest.approx(mount_pitch, abs=0.05)
     assert result.time_offset == pytest.approx(offset, abs=0.005)
-    assert result.n_rejected > 0   # the scripted outliers were found
+    assert result.n_rejected > 0  # the scripted outliers were found
 
 
 def test_outliers_would_bias_a_plain_fit():

@@ -1,4 +1,5 @@
 """The horizon node as an adapter, on real infrared frames with ground truth."""
+
 from __future__ import annotations
 
 import os
@@ -54,7 +55,7 @@ def test_real_frames_give_the_true_horizon_with_the_image_header(ros):
     errors = []
     for msg, (path, slope, intercept) in zip(got, truth):
         img = cv2.imread(str(path), cv2.IMREAD_GRAYSCALE)
-        direct = HorizonDetector().detect(img)   # the node adds nothing and loses nothing
+        direct = HorizonDetector().detect(img)  # the node adds nothing and loses nothing
         assert msg.valid and direct.valid
         assert msg.slope == pytest.approx(direct.slope, abs=1e-6)
         assert msg.intercept == pytest.approx(direct.intercept, abs=1e-4)
@@ -119,10 +120,10 @@ def test_an_uncalibrated_camera_info_ends_the_wait(ros):
     img = np.full((288, 384), 128, np.uint8)
     node._on_image(array_to_image(img, 'mono8', Header(stamp=Time(sec=1))))
     assert got == []
-    node._on_info(CameraInfo(width=384, height=288))   # all zeros: uncalibrated
+    node._on_info(CameraInfo(width=384, height=288))  # all zeros: uncalibrated
     assert len(got) == 1
     node._on_image(array_to_image(img, 'mono8', Header(stamp=Time(sec=2))))
-    assert len(got) == 2 and node.drops.total == 1   # the uncalibrated camera_info
+    assert len(got) == 2 and node.drops.total == 1  # the uncalibrated camera_info
     node.destroy_node()
 
 

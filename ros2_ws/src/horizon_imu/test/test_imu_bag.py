@@ -1,4 +1,5 @@
 """./wave imu: a real .tlog becomes a bag of /imu/data, one Imu per ATTITUDE, frames converted."""
+
 from __future__ import annotations
 
 import os
@@ -29,8 +30,12 @@ def _attitudes() -> list:
 
 def test_tlog_to_bag_every_attitude_once_with_mavros_frames(tmp_path):
     out = tmp_path / 'imu'
-    result = subprocess.run([str(ROOT / 'wave'), 'imu', '--connection', str(TLOG), '--out', str(out),
-                             '--rate', '100'], capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [str(ROOT / 'wave'), 'imu', '--connection', str(TLOG), '--out', str(out), '--rate', '100'],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 0, result.stderr
     imu = [deserialize_message(bytes(d), Imu) for c, _, d in open_bag(out).messages() if c.topic == '/imu/data']
     attitudes = _attitudes()
@@ -55,7 +60,11 @@ def test_tlog_to_bag_every_attitude_once_with_mavros_frames(tmp_path):
 
 
 def test_bad_connection_is_one_clear_error(tmp_path):
-    result = subprocess.run([str(ROOT / 'wave'), 'imu', '--connection', 'carrier-pigeon:42', '--out',
-                             str(tmp_path / 'x')], capture_output=True, text=True, timeout=60)
+    result = subprocess.run(
+        [str(ROOT / 'wave'), 'imu', '--connection', 'carrier-pigeon:42', '--out', str(tmp_path / 'x')],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
     assert result.returncode == 2 and 'Traceback' not in result.stderr
     assert len(result.stderr.strip().splitlines()) == 1 and 'carrier-pigeon' in result.stderr

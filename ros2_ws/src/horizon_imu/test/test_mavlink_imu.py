@@ -1,5 +1,6 @@
 """Tests of horizon_imu.mavlink_imu against the real ArduPilot tlog, hand-computed unit
 conversions, scripted TIMESYNC exchanges and a pymavlink UDP loopback vehicle."""
+
 from __future__ import annotations
 
 import math
@@ -19,8 +20,15 @@ from scipy.spatial.transform import Rotation
 # Run from any directory without installing the package.
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from horizon_imu.mavlink_imu import (  # noqa: E402
-    ClockOffsetEstimator, ImuConfig, MavlinkImuConverter, MavlinkLink, convert_tlog,
-    covariance_from_stdev, parse_connection, read_tlog, scaled_imu_to_si,
+    ClockOffsetEstimator,
+    ImuConfig,
+    MavlinkImuConverter,
+    MavlinkLink,
+    convert_tlog,
+    covariance_from_stdev,
+    parse_connection,
+    read_tlog,
+    scaled_imu_to_si,
 )
 
 TLOG = os.path.join(os.environ['WAVE_SHARED'], 'data', 'mavlink', 'vtol.tlog')
@@ -56,16 +64,18 @@ def expected_enu_flu_matrix(roll: float, pitch: float, yaw: float) -> np.ndarray
 
 def matrix_from_xyzw(q: tuple[float, float, float, float]) -> np.ndarray:
     x, y, z, w = q
-    return np.array([
-        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return np.array(
+        [
+            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+        ]
+    )
 
 
 def euler_ned_from_enu_flu(r_enu_flu: np.ndarray) -> tuple[float, float, float]:
     r = ENU_FROM_NED.T @ r_enu_flu @ FRD_FROM_FLU.T
-    return (math.atan2(r[2, 1], r[2, 2]), -math.asin(max(-1.0, min(1.0, r[2, 0]))),
-            math.atan2(r[1, 0], r[0, 0]))
+    return (math.atan2(r[2, 1], r[2, 2]), -math.asin(max(-1.0, min(1.0, r[2, 0]))), math.atan2(r[1, 0], r[0, 0]))
 
 
 def wrap(a: float) -> float:
@@ -82,8 +92,7 @@ def frames(*msgs, src_system: int = 1, src_component: int = 1) -> list:
 
 
 def heartbeat():
-    return mav2.MAVLink_heartbeat_message(mav2.MAV_TYPE_QUADROTOR, mav2.MAV_AUTOPILOT_ARDUPILOTMEGA,
-                                          0, 0, 0, 3)
+    return mav2.MAVLink_heartbeat_message(mav2.MAV_TYPE_QUADROTOR, mav2.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 0, 3)
 
 
 # ---------------------------------------------------------------- the real tlog
@@ -97,7 +106,7 @@ def tlog():
 def test_every_attitude_becomes_one_sample_matching_log_euler(tlog):
     msgs, samples, conv = tlog
     atts = [r.msg for r in msgs if r.msg.get_type() == 'ATTITUDE']
-    assert len(atts) > 800                  # the log has ~4 Hz over 208 s
+    assert len(atts) > 800  # the log has ~4 Hz over 208 s
     assert len(samples) == len(atts)
     assert conv.stats.attitude == len(atts)
     max_rot_err = max_rpy_err = 0.0
@@ -110,11 +119,9 @@ def test_every_attitude_becomes_one_sample_matching_log_euler(tlog):
         r_exp = expected_enu_flu_matrix(att.roll, att.pitch, att.yaw)
         max_rot_err = max(max_rot_err, Rotation.from_matrix(r_exp.T @ r_got).magnitude())
         roll, pitch, yaw = euler_ned_from_enu_flu(r_got)
-        max_rpy_err = max(max_rpy_err, abs(wrap(roll - att.roll)), abs(pitch - att.pitch),
-                          abs(wrap(yaw - att.yaw)))
+        max_rpy_err = max(max_rpy_err, abs(wrap(roll - att.roll)), abs(pitch - att.pitch), abs(wrap(yaw - att.yaw)))
         # Body rates FRD -> FLU.
-        assert s.angular_velocity_flu == pytest.approx(
-            (att.rollspeed, -att.pitchspeed, -att.yawspeed), abs=1e-12)
+        assert s.angular_velocity_flu == pytest.approx((att.rollspeed, -att.pitchspeed, -att.yawspeed), abs=1e-12)
     assert max_rot_err < 1e-6
     assert max_rpy_err < 1e-6
 
@@ -153,8 +160,7 @@ def test_tlog_stamps_from_system_time_match_vehicle_unix_clock(tlog):
     assert all(s.stamp_ns <= s.recv_ns for s in samples)
     # With the skew check off, stamps are the vehicle's Unix time of the attitude.
     conv = MavlinkImuConverter(clock=ClockOffsetEstimator(max_system_time_skew_ns=None))
-    pairs = sorted((r.msg.time_boot_ms, r.msg.time_unix_usec) for r in msgs
-                   if r.msg.get_type() == 'SYSTEM_TIME')
+    pairs = sorted((r.msg.time_boot_ms, r.msg.time_unix_usec) for r in msgs if r.msg.get_type() == 'SYSTEM_TIME')
     boot = np.array([p[0] for p in pairs], dtype=float)
     unix_minus_boot_us = np.array([p[1] - p[0] * 1000 for p in pairs], dtype=float)
     errs = []
@@ -162,17 +168,15 @@ def test_tlog_stamps_from_system_time_match_vehicle_unix_clock(tlog):
         s = conv.feed(r.msg, r.recv_ns)
         if s is not None and s.time_source == 'system_time':
             # Vehicle Unix time of this instant, interpolated between SYSTEM_TIME reports.
-            truth_ns = (s.time_boot_ms * 1000 + np.interp(s.time_boot_ms, boot,
-                                                          unix_minus_boot_us)) * 1000
+            truth_ns = (s.time_boot_ms * 1000 + np.interp(s.time_boot_ms, boot, unix_minus_boot_us)) * 1000
             errs.append(abs(s.stamp_ns - truth_ns))
     assert len(errs) > 800
-    assert max(errs) < 1_000_000        # 1 ms (time_boot_ms has 1 ms resolution)
+    assert max(errs) < 1_000_000  # 1 ms (time_boot_ms has 1 ms resolution)
 
 
 # ---------------------------------------------------------------- unit conversions
 def test_scaled_imu2_units_hand_computed():
-    (m,) = frames(mav2.MAVLink_scaled_imu2_message(608582, 33, -10, -999, -8, 4, -231,
-                                                   -146, -160, -541, 0))
+    (m,) = frames(mav2.MAVLink_scaled_imu2_message(608582, 33, -10, -999, -8, 4, -231, -146, -160, -541, 0))
     s = scaled_imu_to_si(m)
     # mG -> m/s^2: 33 mG = 0.033 * 9.80665; FRD -> FLU negates y and z.
     assert s.accel_flu == pytest.approx((0.32361945, 0.0980665, 9.79684335), abs=1e-12)
@@ -194,28 +198,26 @@ def test_raw_imu_accel_only_trusted_on_ardupilot_and_priority():
     assert s.linear_acceleration_flu == (0.0, 0.0, 0.0)
     for m in frames(heartbeat(), raw):
         conv.feed(m, 2000)
-    (s,) = [conv.feed(m, 3000) for m in frames(
-        mav2.MAVLink_attitude_message(20, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0))]
+    (s,) = [conv.feed(m, 3000) for m in frames(mav2.MAVLink_attitude_message(20, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0))]
     assert s.linear_acceleration_flu == pytest.approx((0.0, 0.0, G))
-    assert s.linear_acceleration_covariance[0] == pytest.approx(0.0003 ** 2)
+    assert s.linear_acceleration_covariance[0] == pytest.approx(0.0003**2)
     # HIGHRES_IMU (m/s^2) takes over and RAW_IMU is then ignored, as in MAVROS.
-    hr = mav2.MAVLink_highres_imu_message(30000, 0.5, 0.0, -9.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0,
-                                          0b111111)
+    hr = mav2.MAVLink_highres_imu_message(30000, 0.5, 0.0, -9.0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0b111111)
     for m in frames(hr, raw):
         conv.feed(m, 4000)
-    (s,) = [conv.feed(m, 5000) for m in frames(
-        mav2.MAVLink_attitude_message(40, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0))]
+    (s,) = [conv.feed(m, 5000) for m in frames(mav2.MAVLink_attitude_message(40, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0))]
     assert s.linear_acceleration_flu == pytest.approx((0.5, 0.0, 9.0))
     # Stale acceleration (older than accel_max_age_s = 0.5 s) is reported unknown.
-    (s,) = [conv.feed(m, 4000 + 600_000_000) for m in frames(
-        mav2.MAVLink_attitude_message(50, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0))]
+    (s,) = [
+        conv.feed(m, 4000 + 600_000_000)
+        for m in frames(mav2.MAVLink_attitude_message(50, 0.1, 0.0, 0.0, 0.0, 0.0, 0.0))
+    ]
     assert s.linear_acceleration_covariance[0] == -1.0
 
 
 def test_covariances_follow_mavros_defaults():
     conv = MavlinkImuConverter()
-    (s,) = [conv.feed(m, 0) for m in frames(
-        mav2.MAVLink_attitude_message(10, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))]
+    (s,) = [conv.feed(m, 0) for m in frames(mav2.MAVLink_attitude_message(10, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0))]
     assert s.orientation_covariance == (1.0, 0, 0, 0, 1.0, 0, 0, 0, 1.0)
     av = (0.02 * math.pi / 180) ** 2
     assert s.angular_velocity_covariance == pytest.approx((av, 0, 0, 0, av, 0, 0, 0, av))
@@ -226,12 +228,18 @@ def test_covariances_follow_mavros_defaults():
 
 def test_attitude_quaternion_takes_priority():
     conv = MavlinkImuConverter()
-    q = Rotation.from_euler('ZYX', [0.3, -0.2, 0.1])   # yaw, pitch, roll (NED/FRD)
+    q = Rotation.from_euler('ZYX', [0.3, -0.2, 0.1])  # yaw, pitch, roll (NED/FRD)
     x, y, z, w = q.as_quat()
-    got = [conv.feed(m, i) for i, m in enumerate(frames(
-        mav2.MAVLink_attitude_message(5, 0.0, 0.0, 0.0, 0, 0, 0),
-        mav2.MAVLink_attitude_quaternion_message(10, w, x, y, z, 0.01, 0.02, 0.03),
-        mav2.MAVLink_attitude_message(15, 0.0, 0.0, 0.0, 0, 0, 0)))]
+    got = [
+        conv.feed(m, i)
+        for i, m in enumerate(
+            frames(
+                mav2.MAVLink_attitude_message(5, 0.0, 0.0, 0.0, 0, 0, 0),
+                mav2.MAVLink_attitude_quaternion_message(10, w, x, y, z, 0.01, 0.02, 0.03),
+                mav2.MAVLink_attitude_message(15, 0.0, 0.0, 0.0, 0, 0, 0),
+            )
+        )
+    ]
     assert got[0] is not None and got[0].source == 'ATTITUDE'
     assert got[1] is not None and got[1].source == 'ATTITUDE_QUATERNION'
     assert got[2] is None and conv.stats.ignored_attitude_has_quat == 1
@@ -253,9 +261,10 @@ def test_garbage_and_nan_dropped_and_counted():
     msgs = frames(
         mav2.MAVLink_attitude_message(1, nan, 0.0, 0.0, 0, 0, 0),
         mav2.MAVLink_attitude_message(2, 0.0, 0.0, 0.0, float('inf'), 0, 0),
-        mav2.MAVLink_attitude_message(3, 5.0, 0.0, 0.0, 0, 0, 0),       # roll out of range
+        mav2.MAVLink_attitude_message(3, 5.0, 0.0, 0.0, 0, 0, 0),  # roll out of range
         mav2.MAVLink_attitude_quaternion_message(4, 0.0, 0.0, 0.0, 0.0, 0, 0, 0),
-        mav2.MAVLink_scaled_imu_message(5, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0))
+        mav2.MAVLink_scaled_imu_message(5, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0),
+    )
     rx = mav2.MAVLink(None)
     rx.robust_parsing = True
     msgs += rx.parse_buffer(junk + bytes(bad_crc) + good) or []
@@ -264,22 +273,23 @@ def test_garbage_and_nan_dropped_and_counted():
     assert len(valid) == 1 and valid[0].rpy_ned_frd[0] == pytest.approx(0.2)
     assert conv.stats.dropped_nonfinite == 2
     assert conv.stats.dropped_out_of_range == 2
-    assert conv.stats.bad_data >= 2            # junk bytes and the corrupted frame
+    assert conv.stats.bad_data >= 2  # junk bytes and the corrupted frame
 
 
 # ---------------------------------------------------------------- time sync
-def _scripted_exchanges(est: ClockOffsetEstimator, rng: random.Random, n: int,
-                        offset0_ns: int, drift: float, t0_ns: int, outliers: bool) -> list[str]:
+def _scripted_exchanges(
+    est: ClockOffsetEstimator, rng: random.Random, n: int, offset0_ns: int, drift: float, t0_ns: int, outliers: bool
+) -> list[str]:
     """Simulate n TIMESYNC round trips, one per second. remote = local - offset(local)."""
     results = []
     for i in range(n):
         t_send = t0_ns + i * 1_000_000_000
-        up = 2_000_000 + int(rng.expovariate(1 / 1_000_000))      # 2 ms + exp(1 ms)
+        up = 2_000_000 + int(rng.expovariate(1 / 1_000_000))  # 2 ms + exp(1 ms)
         down = 2_000_000 + int(rng.expovariate(1 / 1_000_000))
         if outliers and i % 7 == 3:
-            up += 300_000_000                # stuck in a buffer: RTT too long
+            up += 300_000_000  # stuck in a buffer: RTT too long
         if outliers and i % 11 == 5:
-            up += 40_000_000                 # asymmetric 40 ms: RTT ok, offset off by 20 ms
+            up += 40_000_000  # asymmetric 40 ms: RTT ok, offset off by 20 ms
         t_vehicle_local = t_send + up
         tc1 = t_vehicle_local - int(offset0_ns + drift * (t_vehicle_local - t0_ns))
         est.note_timesync_sent(t_send)
@@ -300,7 +310,7 @@ def test_timesync_converges_within_1ms_with_jitter_drift_and_outliers():
     assert abs(est.offset_ns() - true_offset) < 1_000_000
     # Mapping a vehicle boot time to local time.
     remote_ms = 700_000.0
-    true_local = remote_ms * 1e6 + true_offset     # drift over ~0 s here is negligible
+    true_local = remote_ms * 1e6 + true_offset  # drift over ~0 s here is negligible
     local, src = est.to_local_ns(remote_ms, fallback_ns=0)
     assert src == 'timesync'
     assert abs(local - true_local) < 1_000_000
@@ -311,8 +321,7 @@ def test_timesync_recovers_from_clock_jump():
     est = ClockOffsetEstimator()
     t0 = 10_000_000_000_000
     _scripted_exchanges(est, rng, 20, 5_000_000_000, 0.0, t0, outliers=False)
-    res = _scripted_exchanges(est, rng, 20, 5_000_000_000 + 3_000_000_000, 0.0,
-                              t0 + 20_000_000_000, outliers=False)
+    res = _scripted_exchanges(est, rng, 20, 5_000_000_000 + 3_000_000_000, 0.0, t0 + 20_000_000_000, outliers=False)
     assert 'reset' in res and est.stats.timesync_resets == 1
     assert abs(est.offset_ns() - 8_000_000_000) < 1_000_000
 
@@ -321,8 +330,8 @@ def test_clock_source_fallback_order():
     est = ClockOffsetEstimator()
     assert est.source == 'none'
     assert est.to_local_ns(1000, fallback_ns=123) == (123, 'none')
-    assert est.observe_timesync(0, 555, 1) == 'request'          # vehicle asks, no offset
-    assert est.observe_timesync(77, 999, 2) == 'unmatched'       # not our request
+    assert est.observe_timesync(0, 555, 1) == 'request'  # vehicle asks, no offset
+    assert est.observe_timesync(77, 999, 2) == 'unmatched'  # not our request
     assert est.source == 'none'
     base = 1_700_000_000_000_000_000
     # receive time: 5 ms latency on the best packet.
@@ -390,8 +399,7 @@ class FakeVehicle(threading.Thread):
 
     def run(self) -> None:
         try:
-            conn = mavutil.mavlink_connection(f'udpout:127.0.0.1:{self.port}',
-                                              source_system=1, source_component=1)
+            conn = mavutil.mavlink_connection(f'udpout:127.0.0.1:{self.port}', source_system=1, source_component=1)
             junk = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             t_end = time.monotonic() + 8.0
             next_hb = next_att = 0.0
@@ -400,8 +408,7 @@ class FakeVehicle(threading.Thread):
                 now = time.monotonic()
                 boot_ms = (time.time_ns() - self.boot_epoch_ns) // 1_000_000
                 if now >= next_hb:
-                    conn.mav.heartbeat_send(mav2.MAV_TYPE_QUADROTOR,
-                                            mav2.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 0)
+                    conn.mav.heartbeat_send(mav2.MAV_TYPE_QUADROTOR, mav2.MAV_AUTOPILOT_ARDUPILOTMEGA, 0, 0, 0)
                     junk.sendto(bytes(range(7, 200, 3)), ('127.0.0.1', self.port))
                     next_hb = now + 0.1
                 if now >= next_att:
@@ -420,7 +427,7 @@ class FakeVehicle(threading.Thread):
                     conn.mav.timesync_send(time.time_ns() - self.boot_epoch_ns, m.ts1)
             conn.close()
             junk.close()
-        except Exception as exc:   # reported by the test
+        except Exception as exc:  # reported by the test
             self.error = exc
 
 
@@ -440,11 +447,13 @@ def test_udp_loopback_heartbeat_ack_attitudes_timesync():
         samples = []
         deadline = time.monotonic() + 4.0
         sent_sync = 0
+
         def synced_count() -> int:
             return sum(s.time_source == 'timesync' for s in samples)
 
-        while (len(samples) < 10 or conv.clock.stats.timesync_accepted < 3 or
-               synced_count() < 3) and time.monotonic() < deadline:
+        while (
+            len(samples) < 10 or conv.clock.stats.timesync_accepted < 3 or synced_count() < 3
+        ) and time.monotonic() < deadline:
             if sent_sync < 10 and len(samples) >= sent_sync:
                 t = time.time_ns()
                 conv.clock.note_timesync_sent(t)
@@ -458,8 +467,8 @@ def test_udp_loopback_heartbeat_ack_attitudes_timesync():
                 samples.append(s)
         assert len(samples) >= 10
         assert all(s.rpy_ned_frd == pytest.approx((0.25, -0.1, 1.0), abs=1e-6) for s in samples)
-        assert conv.stats.dropped_nonfinite >= 1       # the NaN attitude
-        assert link.bad_data >= 1                       # the junk datagrams
+        assert conv.stats.dropped_nonfinite >= 1  # the NaN attitude
+        assert link.bad_data >= 1  # the junk datagrams
         assert conv.clock.stats.timesync_accepted >= 3
         assert conv.clock.source == 'timesync'
         # Same machine clock: the offset is the vehicle's boot epoch plus scheduling noise.

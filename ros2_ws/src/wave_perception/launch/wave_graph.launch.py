@@ -6,6 +6,7 @@ The node list is the same config/graph.yaml that `./wave run` uses. Optional arg
   record:=PATH also record every topic into an MCAP bag (bag_recorder)
   use_sim_time:=true when replaying
 """
+
 from pathlib import Path
 
 import yaml
@@ -27,26 +28,54 @@ def _nodes(context):
         pkg_share = Path(get_package_share_directory(entry['package']))
         params = [str(pkg_share / f) for f in entry.get('params_files', [])]
         params.append({**entry.get('parameters', {}), 'use_sim_time': use_sim_time})
-        actions.append(Node(package=entry['package'], executable=entry['executable'], name=entry['name'],
-                            parameters=params, remappings=list(entry.get('remappings', {}).items()),
-                            output='screen', respawn=True, respawn_delay=1.0))
+        actions.append(
+            Node(
+                package=entry['package'],
+                executable=entry['executable'],
+                name=entry['name'],
+                parameters=params,
+                remappings=list(entry.get('remappings', {}).items()),
+                output='screen',
+                respawn=True,
+                respawn_delay=1.0,
+            )
+        )
     bag = LaunchConfiguration('bag').perform(context)
     if bag:
-        actions.append(Node(package='wave_perception', executable='bag_player', name='bag_player',
-                            parameters=[{'bag': bag, 'wait_for_subscribers': 5.0}], output='screen'))
+        actions.append(
+            Node(
+                package='wave_perception',
+                executable='bag_player',
+                name='bag_player',
+                parameters=[{'bag': bag, 'wait_for_subscribers': 5.0}],
+                output='screen',
+            )
+        )
     record = LaunchConfiguration('record').perform(context)
     if record:
-        actions.append(Node(package='wave_perception', executable='bag_recorder', name='bag_recorder',
-                            parameters=[{'output': record, 'exclude': ['/clock']}], output='screen'))
+        actions.append(
+            Node(
+                package='wave_perception',
+                executable='bag_recorder',
+                name='bag_recorder',
+                parameters=[{'output': record, 'exclude': ['/clock']}],
+                output='screen',
+            )
+        )
     return actions
 
 
 def generate_launch_description():
-    return LaunchDescription([
-        DeclareLaunchArgument('graph', default_value='graph.yaml',
-                              description="graph YAML: a name in wave_perception's config/ or a path"),
-        DeclareLaunchArgument('bag', default_value='', description='bag to replay into the graph'),
-        DeclareLaunchArgument('record', default_value='', description='bag to record the graph into'),
-        DeclareLaunchArgument('use_sim_time', default_value='false', description='follow /clock'),
-        OpaqueFunction(function=_nodes),
-    ])
+    return LaunchDescription(
+        [
+            DeclareLaunchArgument(
+                'graph',
+                default_value='graph.yaml',
+                description="graph YAML: a name in wave_perception's config/ or a path",
+            ),
+            DeclareLaunchArgument('bag', default_value='', description='bag to replay into the graph'),
+            DeclareLaunchArgument('record', default_value='', description='bag to record the graph into'),
+            DeclareLaunchArgument('use_sim_time', default_value='false', description='follow /clock'),
+            OpaqueFunction(function=_nodes),
+        ]
+    )

@@ -6,6 +6,7 @@ the work. Each is imported only when used, so that a command starts fast and a m
 piece cannot break the others. Errors in what the user gave (a missing bag, a bad flag value)
 print one line and exit with status 2.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -22,7 +23,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'record': ('wave_perception.bag.cli:record_main', 'record live topics into an MCAP bag'),
     'info': ('wave_perception.bag.cli:info_main', 'list the topics, types, counts and QoS of a bag'),
     'run': ('wave_perception.operator.runner:run_main', 'start the graph, replay a bag into it, record its outputs'),
-    'live': ('wave_perception.operator.live:main', 'run the graph on live stereo cameras or video files instead of a bag'),
+    'live': (
+        'wave_perception.operator.live:main',
+        'run the graph on live stereo cameras or video files instead of a bag',
+    ),
     'demo': ('wave_perception.operator.demo:demo_main', 'replay the default bags through the graph and summarise'),
     'sim': ('wave_perception.sim.cli:main', 'simulate a sea (boat rig) or a wave tank into a bag; fake Pixhawk'),
     'horizon-eval': ('horizon_imu.horizon_eval:main', 'horizon detector against ground truth (images + JSONL)'),
@@ -43,8 +47,10 @@ EVALUATIONS: dict[str, tuple[str, str]] = {
 CALIBRATIONS: dict[str, tuple[str, str]] = {
     'camera-imu': ('horizon_imu.camera_imu_cli:main', 'camera mounting roll/pitch and clock offset vs the IMU'),
     'stereo': ('wave_perception.stereo.cli:stereo_main', 'Zhang calibration from chessboard/ChArUco pairs'),
-    'features': ('wave_perception.stereo.cli:features_main',
-                 'self-calibration of rotation and baseline direction from sea images'),
+    'features': (
+        'wave_perception.stereo.cli:features_main',
+        'self-calibration of rotation and baseline direction from sea images',
+    ),
     'resolution': ('wave_perception.stereo.cli:resolution_main', "seed 000's resolution budget (Eq. 2-5)"),
 }
 
@@ -54,7 +60,10 @@ BENCHES: dict[str, tuple[str, str]] = {
     'stereo': ('wave_perception.stereo.bench:bench_stereo', 'the disparity node against the bare matcher'),
     'waves': ('wave_perception.waves.bench:bench_waves', 'wave-line detector and tracker time per frame'),
     'tank': ('wave_perception.tank.bench:bench_tank', 'marker gauge frames per second at 1920x1080'),
-    'soak': ('wave_perception.operator.soak:bench_soak', 'the sea bag looped through the graph: memory, drops, latency'),
+    'soak': (
+        'wave_perception.operator.soak:bench_soak',
+        'the sea bag looped through the graph: memory, drops, latency',
+    ),
 }
 
 

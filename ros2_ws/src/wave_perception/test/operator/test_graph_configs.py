@@ -1,6 +1,7 @@
 """Every graph YAML the package ships loads, names built executables and existing parameter files,
 and overrides only parameters its nodes declare (rclpy ignores an unknown override silently, so a
 misspelt one would leave the rig on the default without a word)."""
+
 from __future__ import annotations
 
 import pytest
@@ -22,8 +23,14 @@ def _node_classes():
     from wave_perception.waves.wave_lines_node import WaveLinesNode
     from wave_perception.waves.wave_tracker_node import WaveTrackerNode
 
-    return {'disparity': DisparityNode, 'horizon': HorizonNode, 'wave_lines': WaveLinesNode,
-            'wave_tracker': WaveTrackerNode, 'tank_markers': TankMarkersNode, 'tank_sea_state': TankSeaStateNode}
+    return {
+        'disparity': DisparityNode,
+        'horizon': HorizonNode,
+        'wave_lines': WaveLinesNode,
+        'wave_tracker': WaveTrackerNode,
+        'tank_markers': TankMarkersNode,
+        'tank_sea_state': TankSeaStateNode,
+    }
 
 
 @pytest.fixture(scope='module')
@@ -73,7 +80,7 @@ def test_the_replay_parameters_reach_the_nodes_that_need_them(path, declared):
         assert any(key in declared[spec.executable] for spec in specs), key
     for exe in ('disparity', 'horizon', 'wave_lines', 'wave_tracker', 'tank_markers', 'tank_sea_state'):
         assert 'input_queue_depth' in declared[exe], exe
-    for exe in ('disparity', 'horizon', 'wave_lines', 'tank_markers'):   # the nodes with sensor inputs
+    for exe in ('disparity', 'horizon', 'wave_lines', 'tank_markers'):  # the nodes with sensor inputs
         assert 'input_reliable' in declared[exe], exe
     assert {'horizon_wait', 'expect_horizon'} <= declared['wave_lines']
     assert params['expect_horizon'] is True

@@ -1,4 +1,5 @@
 """The simulator's fake Pixhawk against the MAVLink link wrapper and the IMU node, over UDP loopback."""
+
 from __future__ import annotations
 
 import math
@@ -40,8 +41,8 @@ def test_heartbeat_interval_command_and_attitudes():
     try:
         hb = link.wait_heartbeat(3.0)
         assert hb.system == 1
-        assert link.set_message_interval(30, 20.0, timeout_s=1.0) == 0       # ATTITUDE at 20 Hz
-        assert link.set_message_interval(999, 5.0, timeout_s=1.0) == 3       # unknown message: unsupported
+        assert link.set_message_interval(30, 20.0, timeout_s=1.0) == 0  # ATTITUDE at 20 Hz
+        assert link.set_message_interval(999, 5.0, timeout_s=1.0) == 3  # unknown message: unsupported
         attitudes = []
         end = time.monotonic() + 2.0
         while time.monotonic() < end:
@@ -74,9 +75,22 @@ def test_heartbeat_interval_command_and_attitudes():
 def test_imu_node_records_the_fake_pixhawk_with_time_sync(tmp_path):
     port = _free_udp_port()
     out = tmp_path / 'imu'
-    pixhawk = subprocess.Popen([str(ROOT / 'wave'), 'sim', 'pixhawk', '--out', f'udpout:127.0.0.1:{port}',
-                                '--duration', '12', '--clock-offset', '0.75'],
-                               stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    pixhawk = subprocess.Popen(
+        [
+            str(ROOT / 'wave'),
+            'sim',
+            'pixhawk',
+            '--out',
+            f'udpout:127.0.0.1:{port}',
+            '--duration',
+            '12',
+            '--clock-offset',
+            '0.75',
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     # the simulator may compile its kernels first (a fresh machine): start recording once it streams
     for line in pixhawk.stderr:
         if 'streaming to' in line:
@@ -84,16 +98,29 @@ def test_imu_node_records_the_fake_pixhawk_with_time_sync(tmp_path):
     else:
         raise AssertionError('the fake Pixhawk did not start streaming')
     try:
-        result = subprocess.run([str(ROOT / 'wave'), 'imu', '--connection', f'udpin:127.0.0.1:{port}',
-                                 '--out', str(out), '--duration', '6'], capture_output=True, text=True, timeout=60)
+        result = subprocess.run(
+            [
+                str(ROOT / 'wave'),
+                'imu',
+                '--connection',
+                f'udpin:127.0.0.1:{port}',
+                '--out',
+                str(out),
+                '--duration',
+                '6',
+            ],
+            capture_output=True,
+            text=True,
+            timeout=60,
+        )
     finally:
         pixhawk.terminate()
         pixhawk.wait(timeout=10)
     assert result.returncode == 0, result.stderr
     rows = [(t, deserialize_message(bytes(d), Imu)) for c, t, d in open_bag(out).messages() if c.topic == '/imu/data']
-    assert len(rows) > 100   # 50 Hz asked for, several seconds after connecting
+    assert len(rows) > 100  # 50 Hz asked for, several seconds after connecting
     # stamps are the autopilot's clock mapped onto ours: the 0.75 s offset is gone after sync
-    lag = [(t - (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)) / 1e9 for t, m in rows[len(rows) // 2:]]
+    lag = [(t - (m.header.stamp.sec * 10**9 + m.header.stamp.nanosec)) / 1e9 for t, m in rows[len(rows) // 2 :]]
     assert abs(float(np.median(lag))) < 0.05, np.median(lag)
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for _, m in rows]
     assert all(b > a for a, b in zip(stamps, stamps[1:]))

@@ -1,4 +1,5 @@
 """Simulator bags: topics present, truth consistent with itself, IMU written consistently three ways."""
+
 from __future__ import annotations
 
 import math
@@ -32,11 +33,19 @@ def bag(tmp_path_factory) -> Path:
 
 
 def _messages(bag: Path) -> dict[str, list]:
-    types = {'/stereo/left/image_raw': Image, '/stereo/right/image_raw': Image,
-             '/stereo/left/camera_info': CameraInfo, '/stereo/right/camera_info': CameraInfo,
-             '/imu/data': Imu, '/truth/disparity': Image, '/truth/occlusion': Image,
-             '/truth/waves': TruthWaveArray, '/truth/attitude': Vector3Stamped,
-             '/truth/horizon': HorizonLine, '/truth/camera_imu': Vector3Stamped}
+    types = {
+        '/stereo/left/image_raw': Image,
+        '/stereo/right/image_raw': Image,
+        '/stereo/left/camera_info': CameraInfo,
+        '/stereo/right/camera_info': CameraInfo,
+        '/imu/data': Imu,
+        '/truth/disparity': Image,
+        '/truth/occlusion': Image,
+        '/truth/waves': TruthWaveArray,
+        '/truth/attitude': Vector3Stamped,
+        '/truth/horizon': HorizonLine,
+        '/truth/camera_imu': Vector3Stamped,
+    }
     out: dict[str, list] = {t: [] for t in types}
     reader = open_bag(bag)
     for conn, t, data in reader.messages():
@@ -47,8 +56,16 @@ def _messages(bag: Path) -> dict[str, list]:
 def test_every_topic_is_there_with_one_message_per_frame(bag):
     topics = bag_topics(open_bag(bag))
     n = 6
-    for name in ('/stereo/left/image_raw', '/stereo/right/image_raw', '/stereo/left/camera_info',
-                 '/truth/disparity', '/truth/occlusion', '/truth/waves', '/truth/attitude', '/truth/horizon'):
+    for name in (
+        '/stereo/left/image_raw',
+        '/stereo/right/image_raw',
+        '/stereo/left/camera_info',
+        '/truth/disparity',
+        '/truth/occlusion',
+        '/truth/waves',
+        '/truth/attitude',
+        '/truth/horizon',
+    ):
         assert topics[name].count == n, name
     assert topics['/imu/data'].count == pytest.approx(0.6 * 50, abs=1)
     assert topics['/stereo/left/image_raw'].qos[0].reliability.name == 'BEST_EFFORT'
@@ -59,10 +76,11 @@ def test_camera_info_and_truth_agree(bag):
     left = msgs['/stereo/left/camera_info'][0][1]
     right = msgs['/stereo/right/camera_info'][0][1]
     fx = left.p[0]
-    assert right.p[3] == pytest.approx(-fx * 0.12)      # Tx = -fx B
+    assert right.p[3] == pytest.approx(-fx * 0.12)  # Tx = -fx B
     assert left.p[3] == 0 and list(left.r) == [1, 0, 0, 0, 1, 0, 0, 0, 1]
-    for (t_img, img), (t_d, disp), (_, hz) in zip(msgs['/stereo/left/image_raw'], msgs['/truth/disparity'],
-                                                   msgs['/truth/horizon']):
+    for (t_img, img), (t_d, disp), (_, hz) in zip(
+        msgs['/stereo/left/image_raw'], msgs['/truth/disparity'], msgs['/truth/horizon']
+    ):
         assert t_img == t_d and img.header.stamp == disp.header.stamp == hz.header.stamp
         d = image_to_array(disp)
         assert d.shape == (180, 320)
@@ -103,7 +121,8 @@ def test_imu_in_bag_matches_its_tlog_and_the_truth(bag):
             r_imu = Rotation.from_quat([m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w])
             v = truth[true_ns]
             r_true = Rotation.from_euler('ZYX', [v.z, v.y, v.x]) * Rotation.from_euler(
-                'ZYX', [0, math.radians(IMU.mount_pitch_deg), math.radians(IMU.mount_roll_deg)])
+                'ZYX', [0, math.radians(IMU.mount_pitch_deg), math.radians(IMU.mount_roll_deg)]
+            )
             assert math.degrees((r_true.inv() * r_imu).magnitude()) < 0.2
     # camera in IMU body: the IMU's misalignment undone, plus the camera's 8 deg mounting pitch
     cam_imu = msgs['/truth/camera_imu'][0][1].vector
@@ -137,17 +156,24 @@ def test_mono8_bags_are_smaller_and_the_same_scene(tmp_path):
     assert np.abs(image_to_array(mono) - luma).max() <= 1.0
 
 
-@pytest.mark.parametrize('flags,needle', [
-    (['--hs', '-1'], 'hs'),
-    (['--camera-height', '-0.5'], 'under water'),
-    (['--baseline-length', '0'], 'baseline_length'),
-    (['--resolution', '32x20'], 'too small'),
-    (['--resolution', 'big'], 'resolution'),
-])
+@pytest.mark.parametrize(
+    'flags,needle',
+    [
+        (['--hs', '-1'], 'hs'),
+        (['--camera-height', '-0.5'], 'under water'),
+        (['--baseline-length', '0'], 'baseline_length'),
+        (['--resolution', '32x20'], 'too small'),
+        (['--resolution', 'big'], 'resolution'),
+    ],
+)
 def test_impossible_scenarios_fail_cleanly(tmp_path, flags, needle):
     root = Path(__file__).resolve().parents[5]
-    result = subprocess.run([str(root / 'wave'), 'sim', 'sea', *flags, '--out', str(tmp_path / 'x')],
-                            capture_output=True, text=True, timeout=120)
+    result = subprocess.run(
+        [str(root / 'wave'), 'sim', 'sea', *flags, '--out', str(tmp_path / 'x')],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert result.returncode == 2, result.stderr
     assert 'Traceback' not in result.stderr
     lines = [ln for ln in result.stderr.splitlines() if ln.strip()]

@@ -1,4 +1,5 @@
 """Physics of the sea simulator against linear wave theory and exact geometry."""
+
 import math
 
 import numpy as np
@@ -8,8 +9,17 @@ from scipy.signal import hilbert, welch
 from wave_perception.sim.sea import SeaScenario, SeaSimulation
 from wave_perception.sim.boat import BoatModel, BoatParams
 from wave_perception.sim.camera import StereoRig, attitude_matrix, horizon_line, project
-from wave_perception.sim.spectrum import (G, WaveComponents, group_speed, jonswap, jonswap_components,
-                                          omega_from_k, phase_speed, sample_directions, wavenumber)
+from wave_perception.sim.spectrum import (
+    G,
+    WaveComponents,
+    group_speed,
+    jonswap,
+    jonswap_components,
+    omega_from_k,
+    phase_speed,
+    sample_directions,
+    wavenumber,
+)
 from wave_perception.sim.surface import CentrelineCrests, SeaSurface
 
 
@@ -17,9 +27,9 @@ def test_dispersion_solver_satisfies_equation_and_limits():
     omega = np.linspace(0.2, 6.0, 40)
     for depth in (0.5, 3.0, 20.0):
         k = wavenumber(omega, depth)
-        np.testing.assert_allclose(omega ** 2, G * k * np.tanh(k * depth), rtol=1e-10)
+        np.testing.assert_allclose(omega**2, G * k * np.tanh(k * depth), rtol=1e-10)
     # deep water: k = w^2/g; shallow water: c -> sqrt(g d)
-    np.testing.assert_allclose(wavenumber(omega, math.inf), omega ** 2 / G)
+    np.testing.assert_allclose(wavenumber(omega, math.inf), omega**2 / G)
     k_long = wavenumber(np.array([0.05]), 1.0)
     assert phase_speed(k_long, 1.0)[0] == pytest.approx(math.sqrt(G * 1.0), rel=1e-3)
     assert group_speed(k_long, 1.0)[0] == pytest.approx(math.sqrt(G * 1.0), rel=2e-3)
@@ -47,8 +57,9 @@ def test_deep_water_crest_speed_matches_dispersion():
 def test_wave_group_travels_at_group_speed():
     # two deep-water components 5 % apart in wavenumber: the envelope moves at d omega / dk ~ c / 2
     k1, k2 = 0.50, 0.525
-    comps = WaveComponents(np.array([0.1, 0.1]), np.array([k1, k2]), np.zeros(2),
-                           omega_from_k(np.array([k1, k2])), np.zeros(2))
+    comps = WaveComponents(
+        np.array([0.1, 0.1]), np.array([k1, k2]), np.zeros(2), omega_from_k(np.array([k1, k2])), np.zeros(2)
+    )
     surf = SeaSurface(comps)
     xs = np.arange(-150.0, 450.0, 0.1)
 
@@ -131,7 +142,7 @@ def test_boat_follows_long_waves_and_filters_short_ones():
     expected = gain * long_wave.elevation(0.0, 0.0, t - lag)
     np.testing.assert_allclose(st.heave, expected, atol=0.002 * a)
     slope, _ = long_wave.slopes(0.0, 0.0, t - lag)
-    np.testing.assert_allclose(st.pitch, -np.arctan(gain * slope), atol=2e-4)   # bow up when water rises ahead
+    np.testing.assert_allclose(st.pitch, -np.arctan(gain * slope), atol=2e-4)  # bow up when water rises ahead
     # a wave as long as the hull averages out under it
     short = SeaSurface(WaveComponents.single(0.05, 1.0))
     st2 = BoatModel(short, BoatParams(length=1.0, beam=0.3, time_constant=0.05)).state(t)
@@ -206,18 +217,21 @@ def test_centreline_truth_wave_arrival_time():
     assert w0.id in later and later[w0.id].range == pytest.approx(w0.range - 0.5 * closing, abs=0.1)
 
 
-@pytest.mark.parametrize('kwargs,word', [
-    ({'hs': -0.1}, 'hs'),
-    ({'camera_height': -0.1}, 'under water'),
-    ({'baseline': 'vertical', 'baseline_length': 1.1, 'camera_height': 0.2}, 'under water'),
-    ({'baseline_length': 0.0}, 'baseline_length'),
-    ({'width': 32, 'height': 24}, 'too small'),
-    ({'tp': 0.0}, 'tp'),
-    ({'baseline': 'diagonal'}, 'baseline'),
-    ({'hs': 3.0, 'tp': 2.0}, 'breaking'),
-    ({'rate_hz': 0.0}, 'rate_hz'),
-    ({'hs': 1.0, 'tp': 10.0, 'depth': 1.0}, 'depth'),
-])
+@pytest.mark.parametrize(
+    'kwargs,word',
+    [
+        ({'hs': -0.1}, 'hs'),
+        ({'camera_height': -0.1}, 'under water'),
+        ({'baseline': 'vertical', 'baseline_length': 1.1, 'camera_height': 0.2}, 'under water'),
+        ({'baseline_length': 0.0}, 'baseline_length'),
+        ({'width': 32, 'height': 24}, 'too small'),
+        ({'tp': 0.0}, 'tp'),
+        ({'baseline': 'diagonal'}, 'baseline'),
+        ({'hs': 3.0, 'tp': 2.0}, 'breaking'),
+        ({'rate_hz': 0.0}, 'rate_hz'),
+        ({'hs': 1.0, 'tp': 10.0, 'depth': 1.0}, 'depth'),
+    ],
+)
 def test_invalid_scenarios_raise(kwargs, word):
     with pytest.raises(ValueError, match=word):
         SeaScenario(**kwargs)

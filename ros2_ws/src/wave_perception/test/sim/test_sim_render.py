@@ -1,4 +1,5 @@
 """Renderer truth against exact geometry, and images that a stereo matcher can match."""
+
 import math
 
 import cv2
@@ -16,7 +17,7 @@ def _flat_depth(rig: StereoRig, C: np.ndarray, R_wc: np.ndarray) -> np.ndarray:
     """Exact depth (along the optical axis) of the plane z = 0 for every pixel, NaN above the horizon."""
     uu, vv = np.meshgrid(np.arange(rig.width, dtype=float), np.arange(rig.height, dtype=float))
     rays = np.stack([(uu - rig.K[0, 2]) / rig.focal_px, (vv - rig.K[1, 2]) / rig.focal_px, np.ones_like(uu)], -1)
-    dz = rays @ R_wc[2]          # world z of each ray with optical z = 1
+    dz = rays @ R_wc[2]  # world z of each ray with optical z = 1
     with np.errstate(divide='ignore', invalid='ignore'):
         return np.where(dz < -1e-9, -C[2] / dz, np.nan)
 
@@ -28,26 +29,34 @@ def _render_attitude(rig, surface, roll, pitch, yaw, t=0.0, heave=0.0):
     return ren.render(t, C_l, C_r, R_wc, boat_yaw=yaw), C_l, R_wc
 
 
-@pytest.mark.parametrize('baseline,roll,pitch', [('horizontal', 0.0, 0.0), ('vertical', 0.0, 0.0),
-                                                 ('horizontal', 0.12, -0.04)])
+@pytest.mark.parametrize(
+    'baseline,roll,pitch', [('horizontal', 0.0, 0.0), ('vertical', 0.0, 0.0), ('horizontal', 0.12, -0.04)]
+)
 def test_flat_sea_disparity_is_fB_over_Z(baseline, roll, pitch):
-    rig = StereoRig(width=320, height=180, focal_px=220.0, baseline=baseline, baseline_m=0.12,
-                    camera_height=0.5, mount_pitch_rad=math.radians(10))
+    rig = StereoRig(
+        width=320,
+        height=180,
+        focal_px=220.0,
+        baseline=baseline,
+        baseline_m=0.12,
+        camera_height=0.5,
+        mount_pitch_rad=math.radians(10),
+    )
     flat = SeaSurface(WaveComponents.single(0.0, 10.0))
     r, C_l, R_wc = _render_attitude(rig, flat, roll, pitch, 0.3)
     z_true = _flat_depth(rig, C_l, R_wc)
     slope, icpt = horizon_line(rig.K, R_wc)
     uu, vv = np.meshgrid(np.arange(rig.width), np.arange(rig.height))
-    below = vv > slope * uu + icpt + 3.0          # at least 3 px below the horizon
+    below = vv > slope * uu + icpt + 3.0  # at least 3 px below the horizon
     assert below.sum() > 0.5 * rig.width * rig.height
     assert np.isfinite(r.disparity[below]).mean() > 0.999
     ok = below & np.isfinite(r.disparity)
     expected = rig.focal_px * rig.baseline_m / z_true[ok]
     rel = np.abs(r.disparity[ok] - expected) / expected
     assert np.max(rel) < 0.01 and np.median(rel) < 0.001
-    assert not r.occlusion.any()                  # a flat sea hides nothing
+    assert not r.occlusion.any()  # a flat sea hides nothing
     above = vv < slope * uu + icpt - 2.0
-    assert np.all(np.isnan(r.disparity[above]))   # sky has no disparity
+    assert np.all(np.isnan(r.disparity[above]))  # sky has no disparity
 
 
 def _boundary_rows(gray: np.ndarray, drop: float = 8.0) -> tuple[np.ndarray, np.ndarray]:
@@ -65,21 +74,22 @@ def _boundary_rows(gray: np.ndarray, drop: float = 8.0) -> tuple[np.ndarray, np.
         if v0 + 8 >= len(col):
             continue
         sky = col[v0 - 3]
-        sea = np.median(col[v0 + 2:v0 + 8])
+        sea = np.median(col[v0 + 2 : v0 + 8])
         if sky - sea < 2 * drop:
             continue
         a, b = v0 - 2, v0 + 1
-        cover = np.clip((sky - col[a:b + 1]) / (sky - sea), 0.0, 1.0).sum()
+        cover = np.clip((sky - col[a : b + 1]) / (sky - sea), 0.0, 1.0).sum()
         rows[u] = b + 0.5 - cover
     return cols.astype(float), rows
 
 
 def test_rendered_horizon_matches_attitude():
-    sc = SeaScenario(hs=0.3, tp=3.0, heading_deg=40.0, spreading_deg=30, camera_height=0.4, speed=1.0,
-                     width=640, height=360, seed=4)
+    sc = SeaScenario(
+        hs=0.3, tp=3.0, heading_deg=40.0, spreading_deg=30, camera_height=0.4, speed=1.0, width=640, height=360, seed=4
+    )
     sim = SeaSimulation(sc)
     frame = sim.frame(3.0)
-    assert abs(frame.roll) > 0.005 and abs(frame.pitch) > 0.005    # the boat really moves
+    assert abs(frame.roll) > 0.005 and abs(frame.pitch) > 0.005  # the boat really moves
     gray = cv2.cvtColor(frame.left, cv2.COLOR_RGB2GRAY)
     u, v = _boundary_rows(gray)
     good = np.isfinite(v)
@@ -116,7 +126,7 @@ def test_truth_depth_lies_on_the_simulated_surface():
     fr = sim.frame(1.5)
     rig = fr.rig
     ok = np.isfinite(fr.truth_depth)
-    ok[::2] = False                                   # subsample for speed
+    ok[::2] = False  # subsample for speed
     vv, uu = np.nonzero(ok)
     z = fr.truth_depth[vv, uu].astype(float)
     rays = np.stack([(uu - rig.K[0, 2]) / rig.focal_px * z, (vv - rig.K[1, 2]) / rig.focal_px * z, z], -1)
@@ -140,9 +150,17 @@ def test_both_cameras_see_the_same_texture_and_sgbm_matches_it():
     m = np.isfinite(fr.truth_disparity) & ~fr.truth_occlusion & ~fr.truth_out_of_frame
     hp = lambda x: x.astype(np.float32) - cv2.GaussianBlur(x.astype(np.float32), (0, 0), 3)
     assert np.corrcoef(hp(L)[m], hp(warped)[m])[0, 1] > 0.88
-    sgbm = cv2.StereoSGBM_create(minDisparity=0, numDisparities=64, blockSize=5, P1=200, P2=800,
-                                 uniquenessRatio=5, speckleWindowSize=50, speckleRange=2,
-                                 mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY)
+    sgbm = cv2.StereoSGBM_create(
+        minDisparity=0,
+        numDisparities=64,
+        blockSize=5,
+        P1=200,
+        P2=800,
+        uniquenessRatio=5,
+        speckleWindowSize=50,
+        speckleRange=2,
+        mode=cv2.STEREO_SGBM_MODE_SGBM_3WAY,
+    )
     est = sgbm.compute(L, R).astype(np.float32) / 16.0
     sel = m & (fr.truth_disparity > 1) & (fr.truth_disparity < 60)
     valid = sel & (est >= 0)
@@ -152,8 +170,15 @@ def test_both_cameras_see_the_same_texture_and_sgbm_matches_it():
 
 def test_crest_hides_far_water_from_the_lower_camera():
     # a steep long-crested wave coming at a low vertical rig
-    rig = StereoRig(width=320, height=180, focal_px=220.0, baseline='vertical', baseline_m=0.12,
-                    camera_height=0.25, mount_pitch_rad=math.radians(6))
+    rig = StereoRig(
+        width=320,
+        height=180,
+        focal_px=220.0,
+        baseline='vertical',
+        baseline_m=0.12,
+        camera_height=0.25,
+        mount_pitch_rad=math.radians(6),
+    )
     surf = SeaSurface(WaveComponents.single(0.15, 6.0, direction=math.pi, phase=0.0))
     r, C_l, R_wc = _render_attitude(rig, surf, 0.0, 0.0, 0.0)
     assert r.occlusion.sum() > 50
@@ -167,7 +192,7 @@ def test_crest_hides_far_water_from_the_lower_camera():
     nearest = min(c.range for c in r.crests)
     assert np.median(r.depth[vv, uu]) > nearest
     # each occluded pixel has, a few rows below it in its column, nearer water (the crest)
-    below = np.array([np.nanmin(r.depth[v + 1:min(v + 8, rig.height), u]) for v, u in zip(vv, uu)])
+    below = np.array([np.nanmin(r.depth[v + 1 : min(v + 8, rig.height), u]) for v, u in zip(vv, uu)])
     assert np.mean(below < r.depth[vv, uu] * 0.9) > 0.8
 
 

@@ -1,4 +1,5 @@
 """Tests of wave_perception.stereo.calibration against simulated scenes with known intrinsics and extrinsics."""
+
 from __future__ import annotations
 
 import json
@@ -18,10 +19,10 @@ K_R = np.array([[604.0, 0, 317.0], [0, 603.0, 238.0], [0, 0, 1]])
 D_L = np.array([-0.10, 0.03, 0.0008, -0.0005, 0.0])
 D_R = np.array([-0.08, 0.02, -0.0006, 0.0004, 0.0])
 BASELINE = 0.12
-R_LR = cv2.Rodrigues(np.array([0.012, -0.02, 0.006]))[0]    # left -> right camera rotation (~1.4 deg)
-T_LR = -R_LR @ np.array([BASELINE, 0.0, 0.0])               # right camera centre at +B along left x
-PX_SQ = 48                                                  # texture px per square
-SUPER = 2                                                   # supersampling per axis (anti-aliasing)
+R_LR = cv2.Rodrigues(np.array([0.012, -0.02, 0.006]))[0]  # left -> right camera rotation (~1.4 deg)
+T_LR = -R_LR @ np.array([BASELINE, 0.0, 0.0])  # right camera centre at +B along left x
+PX_SQ = 48  # texture px per square
+SUPER = 2  # supersampling per axis (anti-aliasing)
 
 
 def _ray_grid(K: np.ndarray, D: np.ndarray) -> np.ndarray:
@@ -53,7 +54,7 @@ def _texture(board: cal.BoardSpec) -> np.ndarray:
     for j in range(board.rows):
         for i in range(board.cols):
             if (i + j) % 2 == 0:
-                img[PX_SQ * (j + 1):PX_SQ * (j + 2), PX_SQ * (i + 1):PX_SQ * (i + 2)] = 0
+                img[PX_SQ * (j + 1) : PX_SQ * (j + 2), PX_SQ * (i + 1) : PX_SQ * (i + 2)] = 0
     return img
 
 
@@ -64,11 +65,11 @@ def _render(tex: np.ndarray, board: cal.BoardSpec, Rb: np.ndarray, tb: np.ndarra
     denom = r[..., 0] * n[0] + r[..., 1] * n[1] + n[2]
     lam = (n @ tb) / denom
     Xc = np.stack([r[..., 0] * lam, r[..., 1] * lam, lam], -1) - tb
-    Xb = Xc @ Rb                       # R^T (X - t) row-wise
+    Xb = Xc @ Rb  # R^T (X - t) row-wise
     mx = (PX_SQ * (1 + Xb[..., 0] / board.square) - 0.5).astype(np.float32)
     my = (PX_SQ * (1 + Xb[..., 1] / board.square) - 0.5).astype(np.float32)
     # background: a smooth grey ramp, so that blur and the board are the only strong edges
-    yy, xx = np.mgrid[0:H * SUPER, 0:W * SUPER]
+    yy, xx = np.mgrid[0 : H * SUPER, 0 : W * SUPER]
     bg = (110 + 30 * np.sin(xx / 90.0) * np.cos(yy / 70.0)).astype(np.float32)
     out = cv2.remap(tex.astype(np.float32), mx, my, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT, borderValue=-1)
     out = np.where((out < 0) | (lam[..., None][..., 0] <= 0), bg, 40 + out * (180 / 255.0))
@@ -118,7 +119,7 @@ def _bad_views(views):
     blurred = ('blur', cv2.GaussianBlur(l0, (0, 0), 6), cv2.GaussianBlur(r0, (0, 0), 6))
     rng = np.random.default_rng(5)
     noise = (rng.random((H // 8, W // 8)) * 255).astype(np.uint8)
-    wall = cv2.resize(noise, (W, H), interpolation=cv2.INTER_NEAREST)   # sharp, but no board
+    wall = cv2.resize(noise, (W, H), interpolation=cv2.INTER_NEAREST)  # sharp, but no board
     return [blurred, ('noboard', wall, wall.copy())]
 
 
@@ -163,8 +164,24 @@ def test_stereo_cli_writes_yaml_and_json(tmp_path):
         cv2.imwrite(str(img / 'right' / f'{name}.png'), r)
     out = tmp_path / 'out'
     js = tmp_path / 'stereo.json'
-    rc = cli.stereo_main(['--images', str(img), '--board', 'chessboard', '--cols', '9', '--rows', '7',
-                          '--square', '0.03', '--out', str(out), '--json', str(js)])
+    rc = cli.stereo_main(
+        [
+            '--images',
+            str(img),
+            '--board',
+            'chessboard',
+            '--cols',
+            '9',
+            '--rows',
+            '7',
+            '--square',
+            '0.03',
+            '--out',
+            str(out),
+            '--json',
+            str(js),
+        ]
+    )
     assert rc == 0
     left, right = cal.read_camera_yaml(str(out / 'left.yaml')), cal.read_camera_yaml(str(out / 'right.yaml'))
     assert (left.width, left.height) == (W, H)
@@ -213,11 +230,14 @@ def test_yaml_round_trip_and_opencv_intrinsics(tmp_path):
     assert np.allclose(cal.read_intrinsics(str(p)).K, K_L)
 
 
-@pytest.mark.parametrize('text, msg', [
-    ('image_width: 640\nimage_height: [1\n', 'not valid YAML'),
-    ('hello: 1\n', 'no camera_matrix'),
-    ('image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [1, 2, 3]}\n', '3x3'),
-])
+@pytest.mark.parametrize(
+    'text, msg',
+    [
+        ('image_width: 640\nimage_height: [1\n', 'not valid YAML'),
+        ('hello: 1\n', 'no camera_matrix'),
+        ('image_width: 640\nimage_height: 480\ncamera_matrix: {rows: 3, cols: 3, data: [1, 2, 3]}\n', '3x3'),
+    ],
+)
 def test_bad_intrinsics_raise(tmp_path, text, msg):
     p = tmp_path / 'bad.yaml'
     p.write_text(text)
@@ -250,21 +270,22 @@ def test_stereo_bad_input():
 # ------------------------------------------------------------------ feature self-calibration on the sea
 def _sea_pairs(n: int = 2):
     from wave_perception.sim.sea import SeaScenario, SeaSimulation
-    sc = SeaScenario(hs=0.3, tp=4.0, camera_height=1.5, baseline_length=0.3, mount_pitch_deg=12.0, seed=3,
-                     duration=5.0)
+
+    sc = SeaScenario(hs=0.3, tp=4.0, camera_height=1.5, baseline_length=0.3, mount_pitch_deg=12.0, seed=3, duration=5.0)
     sim = SeaSimulation(sc)
     frames = [sim.frame(0.5 + 1.7 * k, k) for k in range(n)]
     return frames, sim.rig.K.copy(), sc
 
 
-R_SEA = cv2.Rodrigues(np.radians([1.5, -1.2, 1.0]))[0]     # right camera rotated about its optical centre
+R_SEA = cv2.Rodrigues(np.radians([1.5, -1.2, 1.0]))[0]  # right camera rotated about its optical centre
 
 
 def _rotate_right(img: np.ndarray, K: np.ndarray, R: np.ndarray) -> np.ndarray:
     """Right image of a camera rotated by R (X' = R X) about its centre: pixels move by H = K R K^-1."""
     Hm = K @ R @ np.linalg.inv(K)
-    return cv2.warpPerspective(img, Hm, (img.shape[1], img.shape[0]), flags=cv2.INTER_LINEAR,
-                               borderMode=cv2.BORDER_REFLECT)
+    return cv2.warpPerspective(
+        img, Hm, (img.shape[1], img.shape[0]), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REFLECT
+    )
 
 
 @pytest.fixture(scope='module')
@@ -280,11 +301,15 @@ def test_features_recover_rotation(sea):
     res = cal.calibrate_from_features(pairs, c, c, sc.baseline_length)
     t_true = R_SEA @ np.array([-sc.baseline_length, 0, 0])
     r_err = cal.rotation_angle_deg(res.R @ R_SEA.T)
-    t_err = math.degrees(math.acos(np.clip(np.dot(res.t, t_true) / (np.linalg.norm(res.t) * sc.baseline_length),
-                                           -1, 1)))
+    t_err = math.degrees(
+        math.acos(np.clip(np.dot(res.t, t_true) / (np.linalg.norm(res.t) * sc.baseline_length), -1, 1))
+    )
     stages = res.matches_per_stage
-    print('features:', dict(stages), f'rot err {r_err:.3f} deg, t dir err {t_err:.2f} deg, '
-          f'median |dy| {res.median_abs_dy_px:.3f} px')
+    print(
+        'features:',
+        dict(stages),
+        f'rot err {r_err:.3f} deg, t dir err {t_err:.2f} deg, median |dy| {res.median_abs_dy_px:.3f} px',
+    )
     assert list(stages) == ['matched', 'below_horizon', 'extreme_angle', 'linearity', 'subpixel', 'essential_inliers']
     counts = list(stages.values())
     assert all(a >= b for a, b in zip(counts, counts[1:])) and counts[-1] >= 100
@@ -325,8 +350,12 @@ def test_features_cli(sea, tmp_path):
         cv2.imwrite(str(tmp_path / f'r{k}.png'), r[:, :, ::-1])
         args += ['--left', str(tmp_path / f'l{k}.png'), '--right', str(tmp_path / f'r{k}.png')]
     js = tmp_path / 'f.json'
-    assert cli.features_main(args + ['--baseline', str(sc.baseline_length), '--out', str(tmp_path / 'o'),
-                                     '--json', str(js)]) == 0
+    assert (
+        cli.features_main(
+            args + ['--baseline', str(sc.baseline_length), '--out', str(tmp_path / 'o'), '--json', str(js)]
+        )
+        == 0
+    )
     doc = json.loads(js.read_text())
     assert list(doc['matches_per_stage'])[0] == 'matched'
     assert cal.rotation_angle_deg(np.array(doc['R']) @ R_SEA.T) < 0.3
@@ -341,6 +370,7 @@ def test_features_cli(sea, tmp_path):
 def test_filter_horizon_removes_sky_matches(sea):
     frames, K, sc, _ = sea
     from horizon_imu.horizon import HorizonDetector
+
     f = frames[0]
     hz = HorizonDetector().detect(cv2.cvtColor(f.left, cv2.COLOR_RGB2GRAY))
     assert hz.valid
@@ -361,12 +391,14 @@ def test_filter_extreme_angle_removes_steep_matches(sea):
     rng = np.random.default_rng(1)
     n_bad = 60
     bad_l = rng.uniform([0, 150], [sc.width, sc.height], (n_bad, 2))
-    bad_r = bad_l + np.column_stack([rng.uniform(-40, 0, n_bad), rng.choice([-1, 1], n_bad)
-                                     * rng.uniform(40, 150, n_bad)])   # jumps across rows: steep line
-    keep = cal.filter_extreme_angle(np.vstack([pl, bad_l]), np.vstack([pr, bad_r]), sc.width, sc.height,
-                                    'horizontal', 2.0)
-    assert not keep[len(pl):].any()
-    assert keep[:len(pl)].mean() > 0.8       # most real matches (rotated rig included) survive
+    bad_r = bad_l + np.column_stack(
+        [rng.uniform(-40, 0, n_bad), rng.choice([-1, 1], n_bad) * rng.uniform(40, 150, n_bad)]
+    )  # jumps across rows: steep line
+    keep = cal.filter_extreme_angle(
+        np.vstack([pl, bad_l]), np.vstack([pr, bad_r]), sc.width, sc.height, 'horizontal', 2.0
+    )
+    assert not keep[len(pl) :].any()
+    assert keep[: len(pl)].mean() > 0.8  # most real matches (rotated rig included) survive
 
 
 def test_filter_linearity_removes_off_line_matches(sea):
@@ -387,12 +419,13 @@ def test_filter_linearity_removes_off_line_matches(sea):
     keep, coef = cal.filter_linearity(np.vstack([pl, bad_l]), np.vstack([pr, bad_r]), 'horizontal', 2.0, 0.3)
     assert not keep[n_good:].any()
     assert keep[:n_good].mean() > 0.9
-    assert coef[1] > 0                           # disparity grows towards the bottom of the image
+    assert coef[1] > 0  # disparity grows towards the bottom of the image
 
 
 def test_horizon_offset_measures_convergence_error(sea):
     frames, K, sc, _ = sea
     from wave_perception.sim.camera import horizon_line
+
     f = frames[0]
     rng = np.random.default_rng(3)
     v = rng.integers(int(sc.height * 0.4), sc.height - 1, 600)
@@ -436,10 +469,10 @@ def test_features_bad_input(sea):
 def test_resolution_reproduces_seed_test_c():
     g = cal.TEST_C_GEOMETRY
     b = cal.resolution_budget(g['distance_m'], g['focal_px'], g['baseline_m'], height_m=g['height_m'], c_px=g['c_px'])
-    assert b.e_xy_m[0] == pytest.approx(0.0056, rel=0.01)         # seed: "E_xy is ~5.6 mm"
+    assert b.e_xy_m[0] == pytest.approx(0.0056, rel=0.01)  # seed: "E_xy is ~5.6 mm"
     assert g['marker_m'] / b.e_xy_m[0] == pytest.approx(7, abs=0.5)  # seed: "markers take up ~7 pixels"
-    assert b.min_marker_m[0] < g['marker_m']                       # c = 4 px marker smaller than the ball
-    assert b.e_z_lab_m[0] == pytest.approx(0.034, rel=0.05)        # seed: "Ez_lab ... is equal to 3.4 cm"
+    assert b.min_marker_m[0] < g['marker_m']  # c = 4 px marker smaller than the ball
+    assert b.e_z_lab_m[0] == pytest.approx(0.034, rel=0.05)  # seed: "Ez_lab ... is equal to 3.4 cm"
     # limits of Eq. 5: looking horizontally only E_xy reaches the vertical; looking straight down only E_z
     flat = cal.resolution_budget([5.0, 10.0], 1000.0, 0.5, tilt_deg=0.0)
     assert np.allclose(flat.e_z_lab_m, flat.e_xy_m)
@@ -449,11 +482,26 @@ def test_resolution_reproduces_seed_test_c():
 
 def test_resolution_cli(tmp_path):
     js = tmp_path / 'r.json'
-    assert cli.resolution_main(['--distance', '15', '--focal-px', '2666.667', '--baseline', '0.7',
-                                '--tilt-deg', '15.466', '--json', str(js)]) == 0
+    assert (
+        cli.resolution_main(
+            [
+                '--distance',
+                '15',
+                '--focal-px',
+                '2666.667',
+                '--baseline',
+                '0.7',
+                '--tilt-deg',
+                '15.466',
+                '--json',
+                str(js),
+            ]
+        )
+        == 0
+    )
     doc = json.loads(js.read_text())
     assert doc['e_xy_m'] == pytest.approx(15 / 2666.667)
-    assert doc['e_z_m'] == pytest.approx(15 ** 2 / (0.7 * 2666.667))
+    assert doc['e_z_m'] == pytest.approx(15**2 / (0.7 * 2666.667))
     assert doc['e_z_lab_m'] == pytest.approx(0.0326, abs=0.0005)
     with pytest.raises(ValueError, match='focal length'):
         cal.resolution_budget(10.0, -1.0, 0.5)

@@ -1,4 +1,5 @@
 """The disparity node as an adapter: message conversion, output fields, bad input dropped."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -26,8 +27,8 @@ def _pair(disparity: float, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
     """A fronto-parallel textured plane at constant disparity (integer px, exact shift)."""
     tex = _texture(seed, W + 64, H)
     d = int(disparity)
-    left = tex[:, 32:32 + W]
-    right = tex[:, 32 + d:32 + d + W]
+    left = tex[:, 32 : 32 + W]
+    right = tex[:, 32 + d : 32 + d + W]
     return np.dstack([left] * 3), np.dstack([right] * 3)
 
 
@@ -38,8 +39,12 @@ def _infos(width=W, height=H):
     msgs = []
     for cam in (first, second):
         m = CameraInfo(width=width, height=height, distortion_model='plumb_bob')
-        m.k, m.d, m.r, m.p = (list(map(float, cam.K.ravel())), list(map(float, cam.D)),
-                              list(map(float, cam.R.ravel())), list(map(float, cam.P.ravel())))
+        m.k, m.d, m.r, m.p = (
+            list(map(float, cam.K.ravel())),
+            list(map(float, cam.D)),
+            list(map(float, cam.R.ravel())),
+            list(map(float, cam.P.ravel())),
+        )
         msgs.append(m)
     return msgs
 

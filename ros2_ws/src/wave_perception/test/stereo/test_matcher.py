@@ -13,7 +13,18 @@ import pytest
 from scipy.stats import rankdata
 
 from wave_perception.stereo.bench import benchmark, main
-from wave_perception.stereo.matcher import CameraModel, Rectifier, StereoGeometry, StereoMatcher, StereoParams, depth_from_disparity, disparity_to_points, is_rectified, rectified_camera_pair, to_mono8
+from wave_perception.stereo.matcher import (
+    CameraModel,
+    Rectifier,
+    StereoGeometry,
+    StereoMatcher,
+    StereoParams,
+    depth_from_disparity,
+    disparity_to_points,
+    is_rectified,
+    rectified_camera_pair,
+    to_mono8,
+)
 
 H, W = 360, 640
 FX = 500.0
@@ -71,24 +82,23 @@ def sea_scene(a=0.09, v_h=-45.0, seed=1):
     return to8(left), to8(right), truth, occluded, flat
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def scene():
     return sea_scene()
 
 
 def eval_mask():
     m = np.zeros((H, W), bool)
-    m[5:-5, 64 + 3:-5] = True  # the matcher cannot search the first 64 columns fully
+    m[5:-5, 64 + 3 : -5] = True  # the matcher cannot search the first 64 columns fully
     return m
 
 
 def horizontal_matcher(**kw):
-    return StereoMatcher(StereoParams(**kw),
-                         *rectified_camera_pair(FX, FX, W / 2, H / 2, BASELINE, W, H))
+    return StereoMatcher(StereoParams(**kw), *rectified_camera_pair(FX, FX, W / 2, H / 2, BASELINE, W, H))
 
 
 # ----------------------------------------------------------------------------- accuracy
-@pytest.mark.parametrize("lr_check", ["order", "warp", "flipped"])
+@pytest.mark.parametrize('lr_check', ['order', 'warp', 'flipped'])
 def test_sea_plane_accuracy_and_confidence(scene, lr_check):
     left, right, truth, occ, flat = scene
     r = horizontal_matcher(lr_check=lr_check).compute(left, right)
@@ -139,22 +149,28 @@ def test_subpixel_equalisation_removes_pixel_locking(scene):
 def test_subpixel_equalisation_leaves_a_fronto_parallel_plane_alone():
     # one disparity everywhere: its fractions are not uniform, so nothing may be moved
     tex = texture(H, W + 80, 7)
-    left = np.clip(np.rint(tex[:, 20:20 + W]), 0, 255).astype(np.uint8)
-    right = np.clip(np.rint(tex[:, 20 + 12:20 + 12 + W]), 0, 255).astype(np.uint8)
+    left = np.clip(np.rint(tex[:, 20 : 20 + W]), 0, 255).astype(np.uint8)
+    right = np.clip(np.rint(tex[:, 20 + 12 : 20 + 12 + W]), 0, 255).astype(np.uint8)
     a = horizontal_matcher(subpixel_equalize=False).compute(left, right)
     b = horizontal_matcher().compute(left, right)
     np.testing.assert_array_equal(a.disparity, b.disparity)
     assert np.nanmedian(b.disparity[eval_mask()]) == pytest.approx(12.0, abs=0.1)
 
 
-@pytest.mark.parametrize("lr_check", ["order", "warp", "flipped"])
+@pytest.mark.parametrize('lr_check', ['order', 'warp', 'flipped'])
 def test_occlusion_found_without_matcher_checks(scene, lr_check):
     """BM with its own LR / uniqueness / texture / speckle checks off publishes a disparity
     for every occluded pixel; the confidence's LR factor must still reject them."""
     left, right, truth, occ, flat = scene
-    r = horizontal_matcher(matcher="bm", correlation_window_size=11, lr_check=lr_check,
-                           disp12_max_diff=-1, uniqueness_ratio=0, speckle_size=0,
-                           texture_threshold=0).compute(left, right)
+    r = horizontal_matcher(
+        matcher='bm',
+        correlation_window_size=11,
+        lr_check=lr_check,
+        disp12_max_diff=-1,
+        uniqueness_ratio=0,
+        speckle_size=0,
+        texture_threshold=0,
+    ).compute(left, right)
     ev = eval_mask()
     assert r.valid[ev & occ].mean() > 0.9  # the matcher itself did not reject them
     assert (r.confidence[ev & occ] < 0.5).mean() >= 0.8
@@ -176,7 +192,7 @@ def test_steep_sea_plane_keeps_confidence():
     right = cv2.remap(tex, uu + d, vv, cv2.INTER_LINEAR).astype(np.uint8)
     r = horizontal_matcher(disparity_range=128).compute(left, right)
     ev = np.zeros((H, W), bool)
-    ev[190:-5, 128 + 3:-5] = True
+    ev[190:-5, 128 + 3 : -5] = True
     err = np.abs(r.disparity - d)
     assert r.valid[ev].mean() > 0.95 and (err[ev & r.valid] > 1.0).mean() < 0.02
     assert (r.confidence[ev] > 0.5).mean() > 0.9
@@ -203,7 +219,7 @@ def limb_scene(a=0.09, v_h=-45.0, seed=3, rows=range(110, 340, 20), u0=120, u1=6
     return to8(left), to8(right), d, hidden
 
 
-@pytest.fixture(scope="module")
+@pytest.fixture(scope='module')
 def limb():
     return limb_scene()
 
@@ -242,7 +258,7 @@ def test_photometric_check_ignores_brightness_offset(limb):
 
 def test_bm_matcher_runs_with_same_conventions(scene):
     left, right, truth, occ, flat = scene
-    r = horizontal_matcher(matcher="bm", correlation_window_size=11).compute(left, right)
+    r = horizontal_matcher(matcher='bm', correlation_window_size=11).compute(left, right)
     vis = eval_mask() & ~occ & ~flat
     assert r.valid[vis].mean() > 0.8
     assert np.median(np.abs(r.disparity - truth)[vis & r.valid]) < 0.5
@@ -287,7 +303,7 @@ def test_principal_point_offset_is_removed(scene):
 
 
 # ----------------------------------------------------------------------------- vertical rigs
-@pytest.mark.parametrize("downscale", [1, 2])
+@pytest.mark.parametrize('downscale', [1, 2])
 def test_vertical_rig_matches_horizontal(scene, downscale):
     """Transposing a horizontal pair gives a vertical pair with the P convention
     P2[1,3] = -fy*B: the bottom image row is v_top - d. Same scene, same disparities."""
@@ -316,8 +332,7 @@ def test_rotation_direction_for_vertical_rig(scene):
     left, right, truth, occ, flat = scene
     top, bottom = left.T, right.T
     sgbm = StereoParams().create_matcher()
-    ccw = [cv2.rotate(np.ascontiguousarray(x), cv2.ROTATE_90_COUNTERCLOCKWISE)
-           for x in (top, bottom)]
+    ccw = [cv2.rotate(np.ascontiguousarray(x), cv2.ROTATE_90_COUNTERCLOCKWISE) for x in (top, bottom)]
     cw = [cv2.rotate(np.ascontiguousarray(x), cv2.ROTATE_90_CLOCKWISE) for x in (top, bottom)]
     d_ccw = sgbm.compute(*ccw).astype(np.float32) / 16
     d_cw = sgbm.compute(*cw).astype(np.float32) / 16
@@ -331,7 +346,7 @@ def test_rotation_direction_for_vertical_rig(scene):
 
 def test_bottom_camera_above_is_rejected():
     first, second = rectified_camera_pair(FX, FX, H / 2, W / 2, -BASELINE, H, W, vertical=True)
-    with pytest.raises(ValueError, match="below"):
+    with pytest.raises(ValueError, match='below'):
         StereoMatcher(StereoParams(), first, second)
 
 
@@ -348,7 +363,7 @@ def unrectify(rect, K_raw, D, R, P):
     return cv2.remap(rect, rp[..., 0], rp[..., 1], cv2.INTER_CUBIC, borderMode=cv2.BORDER_REFLECT)
 
 
-@pytest.mark.parametrize("downscale", [1, 2])
+@pytest.mark.parametrize('downscale', [1, 2])
 def test_unrectified_input_gives_same_disparity(scene, downscale):
     left, right, truth, *_ = scene
     first, second = rectified_camera_pair(FX, FX, W / 2, H / 2, BASELINE, W, H)
@@ -426,59 +441,69 @@ def test_disparity_to_points_on_sea_plane():
     np.testing.assert_allclose(pts[..., 1][ok], BASELINE / a, rtol=1e-4)
     np.testing.assert_allclose(pts[..., 2][ok], FX * BASELINE / d[ok], rtol=1e-5)
     u = np.broadcast_to(np.arange(W, dtype=np.float32)[None, :], (H, W))
-    np.testing.assert_allclose(pts[..., 0][ok], (u[ok] - cx) * pts[..., 2][ok] / FX, rtol=1e-4,
-                               atol=1e-5)
-    np.testing.assert_allclose(depth_from_disparity(np.array([10.0, 0.0, -1.0]), FX, BASELINE),
-                               [FX * BASELINE / 10, np.nan, np.nan])
-    with pytest.raises(ValueError, match="baseline"):
+    np.testing.assert_allclose(pts[..., 0][ok], (u[ok] - cx) * pts[..., 2][ok] / FX, rtol=1e-4, atol=1e-5)
+    np.testing.assert_allclose(
+        depth_from_disparity(np.array([10.0, 0.0, -1.0]), FX, BASELINE), [FX * BASELINE / 10, np.nan, np.nan]
+    )
+    with pytest.raises(ValueError, match='baseline'):
         depth_from_disparity(d, FX, 0.0)
 
 
 # ----------------------------------------------------------------------------- bad input
-@pytest.mark.parametrize("kwargs, word", [
-    ({"matcher": "census"}, "matcher"), ({"sgbm_mode": "fast"}, "sgbm_mode"),
-    ({"disparity_range": 60}, "disparity_range"), ({"downscale": 3}, "downscale"),
-    ({"downscale": 4, "disparity_range": 48}, "disparity_range"),
-    ({"correlation_window_size": 4}, "correlation_window_size"),
-    ({"matcher": "bm", "correlation_window_size": 3}, "correlation_window_size"),
-    ({"P1": 900.0, "P2": 800.0}, "P1"), ({"uniqueness_ratio": 150}, "uniqueness_ratio"),
-    ({"prefilter_size": 4}, "prefilter_size"), ({"prefilter_cap": 0}, "prefilter_cap"),
-    ({"speckle_size": -1}, "speckle"), ({"lr_check": "none"}, "lr_check"),
-    ({"edge_scale": -1.0}, "edge_scale"), ({"confidence_window": 4}, "confidence_window"),
-    ({"texture_gradient": 0.0}, "texture_gradient"),
-    ({"photometric_tolerance": -1.0}, "photometric_tolerance"),
-    ({"photometric_tolerance": float("nan")}, "photometric_tolerance"),
-])
+@pytest.mark.parametrize(
+    'kwargs, word',
+    [
+        ({'matcher': 'census'}, 'matcher'),
+        ({'sgbm_mode': 'fast'}, 'sgbm_mode'),
+        ({'disparity_range': 60}, 'disparity_range'),
+        ({'downscale': 3}, 'downscale'),
+        ({'downscale': 4, 'disparity_range': 48}, 'disparity_range'),
+        ({'correlation_window_size': 4}, 'correlation_window_size'),
+        ({'matcher': 'bm', 'correlation_window_size': 3}, 'correlation_window_size'),
+        ({'P1': 900.0, 'P2': 800.0}, 'P1'),
+        ({'uniqueness_ratio': 150}, 'uniqueness_ratio'),
+        ({'prefilter_size': 4}, 'prefilter_size'),
+        ({'prefilter_cap': 0}, 'prefilter_cap'),
+        ({'speckle_size': -1}, 'speckle'),
+        ({'lr_check': 'none'}, 'lr_check'),
+        ({'edge_scale': -1.0}, 'edge_scale'),
+        ({'confidence_window': 4}, 'confidence_window'),
+        ({'texture_gradient': 0.0}, 'texture_gradient'),
+        ({'photometric_tolerance': -1.0}, 'photometric_tolerance'),
+        ({'photometric_tolerance': float('nan')}, 'photometric_tolerance'),
+    ],
+)
 def test_bad_params(kwargs, word):
     with pytest.raises(ValueError, match=word):
         StereoParams(**kwargs)
 
 
 def test_params_from_ros_names():
-    p = StereoParams.from_mapping({"stereo_algorithm": 0, "correlation_window_size": 15,
-                                   "disparity_range": 128, "uniqueness_ratio": 15.0})
-    assert (p.matcher, p.correlation_window_size, p.max_disparity) == ("bm", 15, 127)
-    assert StereoParams.from_mapping({"full_dp": True}).sgbm_mode == "hh"
-    assert StereoParams.from_mapping({"full_dp": False}).sgbm_mode == "3way"
+    p = StereoParams.from_mapping(
+        {'stereo_algorithm': 0, 'correlation_window_size': 15, 'disparity_range': 128, 'uniqueness_ratio': 15.0}
+    )
+    assert (p.matcher, p.correlation_window_size, p.max_disparity) == ('bm', 15, 127)
+    assert StereoParams.from_mapping({'full_dp': True}).sgbm_mode == 'hh'
+    assert StereoParams.from_mapping({'full_dp': False}).sgbm_mode == '3way'
     with pytest.raises(ValueError, match="unknown parameter 'sad_window'"):
-        StereoParams.from_mapping({"sad_window": 5})
-    with pytest.raises(ValueError, match="stereo_algorithm"):
-        StereoParams.from_mapping({"stereo_algorithm": 2})
-    with pytest.raises(ValueError, match="disparity_range"):
-        StereoParams.from_mapping({"disparity_range": 50})
+        StereoParams.from_mapping({'sad_window': 5})
+    with pytest.raises(ValueError, match='stereo_algorithm'):
+        StereoParams.from_mapping({'stereo_algorithm': 2})
+    with pytest.raises(ValueError, match='disparity_range'):
+        StereoParams.from_mapping({'disparity_range': 50})
 
 
 def test_bad_images():
     m = horizontal_matcher()
     img = np.zeros((H, W), np.uint8)
     cases = [
-        ((img, np.zeros((H, W - 2), np.uint8)), "differ"),
-        ((img.astype(np.int64), img), "dtype"),
-        ((np.zeros((H, W, 2), np.uint8), img), "channel"),
-        ((np.full((H, W), np.nan, np.float32), img.astype(np.float32)), "NaN"),
-        ((np.zeros((0, 0), np.uint8), np.zeros((0, 0), np.uint8)), "non-empty"),
-        ((np.zeros((H // 2, W // 2), np.uint8),) * 2, "camera info"),
-        (([[1, 2], [3, 4]], img), "numpy"),
+        ((img, np.zeros((H, W - 2), np.uint8)), 'differ'),
+        ((img.astype(np.int64), img), 'dtype'),
+        ((np.zeros((H, W, 2), np.uint8), img), 'channel'),
+        ((np.full((H, W), np.nan, np.float32), img.astype(np.float32)), 'NaN'),
+        ((np.zeros((0, 0), np.uint8), np.zeros((0, 0), np.uint8)), 'non-empty'),
+        ((np.zeros((H // 2, W // 2), np.uint8),) * 2, 'camera info'),
+        (([[1, 2], [3, 4]], img), 'numpy'),
     ]
     for (a, b), word in cases:
         with pytest.raises(ValueError, match=word):
@@ -489,40 +514,41 @@ def test_bad_cameras():
     first, second = rectified_camera_pair(FX, FX, W / 2, H / 2, BASELINE, W, H)
     K0 = first.K.copy()
     K0[0, 0] = 0.0
-    with pytest.raises(ValueError, match="fx > 0"):
+    with pytest.raises(ValueError, match='fx > 0'):
         CameraModel.from_arrays(K0, first.D, first.R, first.P, W, H)
-    with pytest.raises(ValueError, match="K must have 9"):
+    with pytest.raises(ValueError, match='K must have 9'):
         CameraModel.from_arrays([1, 2, 3], first.D, first.R, first.P, W, H)
-    with pytest.raises(ValueError, match="NaN"):
+    with pytest.raises(ValueError, match='NaN'):
         CameraModel.from_arrays(first.K, [np.nan] * 5, first.R, first.P, W, H)
-    with pytest.raises(ValueError, match="D must have"):
+    with pytest.raises(ValueError, match='D must have'):
         CameraModel.from_arrays(first.K, [0.1, 0.2], first.R, first.P, W, H)
     P = second.P.copy()
     P[1, 3] = P[0, 3]  # diagonal baseline
-    with pytest.raises(ValueError, match="neither horizontal nor vertical"):
+    with pytest.raises(ValueError, match='neither horizontal nor vertical'):
         StereoGeometry.from_projections(first.P, P)
-    with pytest.raises(ValueError, match="zero baseline"):
+    with pytest.raises(ValueError, match='zero baseline'):
         StereoGeometry.from_projections(first.P, first.P)
     small = CameraModel.from_arrays(first.K, first.D, first.R, first.P, W // 2, H)
-    with pytest.raises(ValueError, match="sizes differ"):
+    with pytest.raises(ValueError, match='sizes differ'):
         StereoMatcher(StereoParams(), small, second)
 
 
 def test_benchmark_reports_both_paths():
     b = benchmark(160, 96, 32, n_frames=3)
-    for k in ("node_hz", "matcher_hz", "ratio", "match_ms", "confidence_ms", "rectify_ms"):
+    for k in ('node_hz', 'matcher_hz', 'ratio', 'match_ms', 'confidence_ms', 'rectify_ms'):
         assert np.isfinite(b[k]) and b[k] > 0, k
-    assert b["ratio"] == pytest.approx(b["node_hz"] / b["matcher_hz"])
+    assert b['ratio'] == pytest.approx(b['node_hz'] / b['matcher_hz'])
 
 
 def test_cli(capsys):
     import json
-    assert main(["--width", "160", "--height", "96", "--disparities", "32", "--frames", "2"]) == 0
+
+    assert main(['--width', '160', '--height', '96', '--disparities', '32', '--frames', '2']) == 0
     out = json.loads(capsys.readouterr().out)
-    assert out["width"] == 160 and out["node_hz"] > 0 and out["matcher_hz"] > 0
-    assert main(["--disparities", "30", "--frames", "1"]) == 2
+    assert out['width'] == 160 and out['node_hz'] > 0 and out['matcher_hz'] > 0
+    assert main(['--disparities', '30', '--frames', '1']) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and err[0].startswith("wave stereo-bench: error:") and "16" in err[0]
-    assert main(["--frames", "1", "--photometric-tolerance", "-1"]) == 2
+    assert len(err) == 1 and err[0].startswith('wave stereo-bench: error:') and '16' in err[0]
+    assert main(['--frames', '1', '--photometric-tolerance', '-1']) == 2
     err = capsys.readouterr().err.strip().splitlines()
-    assert len(err) == 1 and "photometric_tolerance" in err[0]
+    assert len(err) == 1 and 'photometric_tolerance' in err[0]

@@ -4,6 +4,7 @@ There is no camera on the test machine: the V4L2 code paths (grab-then-retrieve 
 timestamps, a lost device reopened after a pause, side-by-side splitting) run on SyntheticCapture, a
 cv2.VideoCapture stand-in, with fake clocks.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -31,7 +32,7 @@ from wave_perception.stereo.source import (
     split_side_by_side,
 )
 
-W, H, FPS, N = 160, 120, 10.0, 12   # per-camera size (px), video rate (Hz), frames per test video
+W, H, FPS, N = 160, 120, 10.0, 12  # per-camera size (px), video rate (Hz), frames per test video
 PERIOD_NS = 100_000_000
 
 
@@ -110,18 +111,19 @@ def test_side_by_side_video_splits_into_left_and_right_halves_in_order(videos):
     for k, f in enumerate(frames):
         assert f.left.shape == (H, W, 3) and f.right.shape == (H, W, 3)
         assert _close(f.left, _left_content(k)) and _close(f.right, _right_content(k))
-        assert not _close(f.left, _right_content(k))       # the halves are not swapped or mixed
+        assert not _close(f.left, _right_content(k))  # the halves are not swapped or mixed
         assert _marker(f.left) == k and _marker(f.right) == k
         assert f.stamp_ns == 5_000_000_000 + k * PERIOD_NS and f.skew_ns == 0 and f.index == k
-    assert clock.slept == []   # as fast as possible
+    assert clock.slept == []  # as fast as possible
 
 
 def test_mono_encoding_and_realtime_pacing_on_the_clock(videos):
     clock = FakeTime()
-    src = VideoSideBySideSource(VideoStream(videos['sbs']), MediaClock(clock, realtime=True, sleep=clock.sleep),
-                                encoding='mono8')
+    src = VideoSideBySideSource(
+        VideoStream(videos['sbs']), MediaClock(clock, realtime=True, sleep=clock.sleep), encoding='mono8'
+    )
     f0 = src.read()
-    clock.ns += 30_000_000    # publishing took 30 ms: the next frame is due 70 ms later
+    clock.ns += 30_000_000  # publishing took 30 ms: the next frame is due 70 ms later
     f1 = src.read()
     assert f0.left.shape == (H, W) and f0.left.dtype == np.uint8
     assert _close(f1.left, _left_content(1)) and _close(f1.right, _right_content(1))
@@ -130,16 +132,18 @@ def test_mono_encoding_and_realtime_pacing_on_the_clock(videos):
 
 
 def test_video_pair_in_step_and_shorter_right_video_ends_clearly(videos):
-    src = VideoPairSource(VideoStream(videos['left']), VideoStream(videos['right']),
-                          MediaClock(FakeTime(), realtime=False))
+    src = VideoPairSource(
+        VideoStream(videos['left']), VideoStream(videos['right']), MediaClock(FakeTime(), realtime=False)
+    )
     frames = [src.read() for _ in range(N)]
     for k, f in enumerate(frames):
         assert _close(f.left, _left_content(k)) and _close(f.right, _right_content(k))
         assert _marker(f.left) == k == _marker(f.right) and f.skew_ns == 0
     with pytest.raises(EndOfInput):
         src.read()
-    short = VideoPairSource(VideoStream(videos['left']), VideoStream(videos['short']),
-                            MediaClock(FakeTime(), realtime=False))
+    short = VideoPairSource(
+        VideoStream(videos['left']), VideoStream(videos['short']), MediaClock(FakeTime(), realtime=False)
+    )
     for _ in range(N // 2):
         short.read()
     with pytest.raises(EndOfInput, match='the left video still had frames'):
@@ -221,7 +225,7 @@ class Recording:
     def grab(self):
         self.log.append(f'{self.name}.grab')
         if self.clock is not None:
-            self.clock.ns += self.grab_ns   # the grab blocks until this device's next frame
+            self.clock.ns += self.grab_ns  # the grab blocks until this device's next frame
         return self.cap.grab()
 
     def retrieve(self):
@@ -231,20 +235,28 @@ class Recording:
 
 def test_v4l2_pair_grabs_both_before_decoding_and_reports_the_skew():
     clock, log, d = FakeTime(), [], 6
-    left = CameraStream('left', lambda: Recording(SyntheticCapture(W, H, d, 'left'), 'L', log, clock, 20_000_000),
-                        clock, monotonic_ns=clock)
-    right = CameraStream('right', lambda: Recording(SyntheticCapture(W, H, d, 'right'), 'R', log, clock, 4_000_000),
-                         clock, monotonic_ns=clock)
+    left = CameraStream(
+        'left',
+        lambda: Recording(SyntheticCapture(W, H, d, 'left'), 'L', log, clock, 20_000_000),
+        clock,
+        monotonic_ns=clock,
+    )
+    right = CameraStream(
+        'right',
+        lambda: Recording(SyntheticCapture(W, H, d, 'right'), 'R', log, clock, 4_000_000),
+        clock,
+        monotonic_ns=clock,
+    )
     src = PairSource(left, right)
     frames = [src.read() for _ in range(3)]
     assert log[:4] == ['L.grab', 'R.grab', 'L.retrieve', 'R.retrieve']
     for k, f in enumerate(frames):
-        assert f.skew_ns == 4_000_000                       # right grab returned 4 ms after the left one
+        assert f.skew_ns == 4_000_000  # right grab returned 4 ms after the left one
         # stamp = mean of the grab times; the last right grab returned at clock.ns, each read took 24 ms
         assert f.stamp_ns == clock.ns - 2_000_000 - (2 - k) * 24_000_000
         # the synthetic plane: right(u) = left(u + d), exactly (no compression on this path)
-        np.testing.assert_array_equal(f.right[4:, :W - d], f.left[4:, d:])
-        assert f.left[0, 0, 0] == k == f.right[0, 0, 0]     # the synthetic frame counter: both in step
+        np.testing.assert_array_equal(f.right[4:, : W - d], f.left[4:, d:])
+        assert f.left[0, 0, 0] == k == f.right[0, 0, 0]  # the synthetic frame counter: both in step
     assert src.skew_stats_ms() == (pytest.approx(4.0), pytest.approx(4.0))
     assert any('left: opened (160x120' in e for e in src.events())
 
@@ -255,14 +267,13 @@ def test_lost_device_is_reported_and_reopened_after_the_pause():
 
     def opener():
         if len(opened) == 1 and clock.ns < first_loss[0] + 500_000_000:
-            raise OSError('/dev/video0 does not exist')   # still unplugged half a second later
+            raise OSError('/dev/video0 does not exist')  # still unplugged half a second later
         cap = SyntheticCapture(W, H, 8, 'sbs', fail_after=3 if not opened else None)
         opened.append(cap)
         return cap
 
     first_loss = [10**18]
-    cam = CameraStream('camera /dev/video0', opener, clock, reopen_delay_s=0.4, sleep=clock.sleep,
-                       monotonic_ns=clock)
+    cam = CameraStream('camera /dev/video0', opener, clock, reopen_delay_s=0.4, sleep=clock.sleep, monotonic_ns=clock)
     src = SideBySideSource(cam)
     got = []
     for _ in range(200):
@@ -274,15 +285,15 @@ def test_lost_device_is_reported_and_reopened_after_the_pause():
             break
     delivered = [x for x in got if x is not None]
     assert len(delivered) == 6 and len(opened) == 2
-    assert cam.losses == 2 and cam.opens == 2        # the failed read, then the failed reopen at +0.4 s
+    assert cam.losses == 2 and cam.opens == 2  # the failed read, then the failed reopen at +0.4 s
     events = src.events()
     assert any('read failed (device lost?); retrying in 0.4 s' in e for e in events)
     assert any('does not exist (2 failures in a row); retrying' in e for e in events)
     assert any('reopen 1' in e for e in events)
-    assert clock.ns - first_loss[0] >= 800_000_000   # two pauses before the second open
+    assert clock.ns - first_loss[0] >= 800_000_000  # two pauses before the second open
     for f in delivered:
         assert f.left.shape == (H, W, 3)
-        np.testing.assert_array_equal(f.right[4:, :W - 8], f.left[4:, 8:])
+        np.testing.assert_array_equal(f.right[4:, : W - 8], f.left[4:, 8:])
 
 
 def test_a_camera_that_never_appears_is_retried_with_fewer_and_fewer_reports():
@@ -294,9 +305,10 @@ def test_a_camera_that_never_appears_is_retried_with_fewer_and_fewer_reports():
     cam = CameraStream('camera 5', opener, clock, reopen_delay_s=1.0, sleep=clock.sleep, monotonic_ns=clock)
     while cam.losses < 20:
         assert cam.grab() is None
-    assert cam.opens == 0 and clock.ns - 5_000_000_000 >= 19_000_000_000   # one attempt per second
-    assert [e.split('(')[-1] for e in cam.events][1:] == [f'{n} failures in a row); retrying in 1 s'
-                                                          for n in (2, 4, 8, 16)]
+    assert cam.opens == 0 and clock.ns - 5_000_000_000 >= 19_000_000_000  # one attempt per second
+    assert [e.split('(')[-1] for e in cam.events][1:] == [
+        f'{n} failures in a row); retrying in 1 s' for n in (2, 4, 8, 16)
+    ]
 
 
 class DriverStamped(SyntheticCapture):
@@ -317,7 +329,7 @@ def test_driver_timestamps_are_used_only_when_plausible():
     cap.monotonic, cap.age_ms = mono, 35.0
     cam = CameraStream('zed', lambda: cap, ros_clock, monotonic_ns=mono)
     assert cam.grab() == ros_clock.ns - 35_000_000 and cam.stamp_source == 'driver'
-    cap.age_ms = 5000.0     # not this clock (or a stale buffer): fall back to the grab time
+    cap.age_ms = 5000.0  # not this clock (or a stale buffer): fall back to the grab time
     assert cam.grab() == ros_clock.ns and cam.stamp_source == 'grab time'
     cam.driver_timestamps = False
     cap.age_ms = 35.0
@@ -386,8 +398,14 @@ def test_node_publishes_matching_stamps_and_camera_info_from_the_yamls(ros, vide
 
 
 def test_node_without_calibration_publishes_zero_K_and_warns_once(ros, videos):
-    node = _node(mode='video_pair', left=videos['left'], right=videos['right'], encoding='mono8',
-                 left_frame_id='cam_top', right_frame_id='cam_bottom')
+    node = _node(
+        mode='video_pair',
+        left=videos['left'],
+        right=videos['right'],
+        encoding='mono8',
+        left_frame_id='cam_top',
+        right_frame_id='cam_bottom',
+    )
     log = Logger()
     node.get_logger = lambda: log
     cap = Capture(node)
@@ -426,14 +444,18 @@ def test_node_drops_pairs_with_too_much_skew(ros):
 
     left = CameraStream('l', lambda: Skewed(W, H, 8, 'left'), clock, monotonic_ns=clock)
     right = CameraStream('r', lambda: Skewed(W, H, 8, 'right'), clock, monotonic_ns=clock)
-    node = StereoSourceNode(source=PairSource(left, right),
-                            parameter_overrides=[Parameter('mode', value='v4l2_pair'),
-                                                 Parameter('right', value='/dev/video1'),
-                                                 Parameter('max_skew', value=0.010)])
+    node = StereoSourceNode(
+        source=PairSource(left, right),
+        parameter_overrides=[
+            Parameter('mode', value='v4l2_pair'),
+            Parameter('right', value='/dev/video1'),
+            Parameter('max_skew', value=0.010),
+        ],
+    )
     cap = Capture(node)
     for _ in range(4):
         node.step()
-    assert len(cap.images['left']) == 2 and node.drops.total == 2   # 2 ms kept, 30 ms dropped
+    assert len(cap.images['left']) == 2 and node.drops.total == 2  # 2 ms kept, 30 ms dropped
     node.destroy_node()
 
 

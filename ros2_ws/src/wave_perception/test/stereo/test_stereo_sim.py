@@ -1,4 +1,5 @@
 """The disparity path on simulated sea scenes: flat sea, horizontal vs vertical rig, rectification."""
+
 from __future__ import annotations
 
 import cv2
@@ -13,8 +14,10 @@ SCENE = dict(width=320, height=180, camera_height=0.5, duration=0.2, seed=4, tp=
 
 def _match(frame, params=StereoParams(disparity_range=64)):
     rig = frame.rig
-    cams = [CameraModel.from_arrays(rig.K, np.zeros(5), np.eye(3), P, rig.width, rig.height)
-            for P in (rig.P_left, rig.P_right)]
+    cams = [
+        CameraModel.from_arrays(rig.K, np.zeros(5), np.eye(3), P, rig.width, rig.height)
+        for P in (rig.P_left, rig.P_right)
+    ]
     return StereoMatcher(params, *cams), cams
 
 
@@ -77,7 +80,7 @@ def test_unrectified_input_gives_the_disparity_of_the_rectified_one():
     distorted = [CameraModel(c.K, D, c.R, c.P, c.width, c.height) for c in cams]
     result = StereoMatcher(StereoParams(disparity_range=64), *distorted).compute(*raw)
     ok = reference.valid & result.valid
-    ok[:, :40] = False   # the left border the second camera does not see
+    ok[:, :40] = False  # the left border the second camera does not see
     assert ok.mean() > 0.3
     assert np.median(np.abs(result.disparity[ok] - reference.disparity[ok])) < 0.5
     assert not StereoMatcher(StereoParams(disparity_range=64), *distorted).rectifier.passthrough

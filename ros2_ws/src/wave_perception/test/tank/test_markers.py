@@ -9,6 +9,7 @@ What is tested where:
   eight markers are exercised by the 10 s run;
 * the Lagrangian physics of the simulator from its truth alone (no images).
 """
+
 from __future__ import annotations
 
 import math
@@ -19,10 +20,17 @@ import pytest
 
 from wave_perception.tank.seastate import analyse_series  # noqa: E402
 from wave_perception.sim.tank import TankScenario, TankSimulation, wavenumber  # noqa: E402
-from wave_perception.tank.markers import (STATUS_INTERPOLATED, STATUS_LOST,  # noqa: E402
-                                          STATUS_MEASURED, MarkerTracker, TrackerParams,
-                                          fit_still_water, segment_box, triangulate_rectified,
-                                          wlss_resolution)
+from wave_perception.tank.markers import (
+    STATUS_INTERPOLATED,
+    STATUS_LOST,  # noqa: E402
+    STATUS_MEASURED,
+    MarkerTracker,
+    TrackerParams,
+    fit_still_water,
+    segment_box,
+    triangulate_rectified,
+    wlss_resolution,
+)
 
 M5 = 4  # index of the marker nearest the probe
 
@@ -72,8 +80,7 @@ def test_test_c_resolution_matches_seed():
     assert r['E_z_lab'] == pytest.approx(3.4e-2, abs=0.1e-2)
     # Eq. 4 with alpha = 0 is Eq. 5.
     f, b = sc.fx, sc.baseline_m
-    eq5 = math.sqrt(d ** 2 / f ** 2 * math.cos(beta) ** 2
-                    + d ** 4 / (b ** 2 * f ** 2) * math.sin(beta) ** 2)
+    eq5 = math.sqrt(d**2 / f**2 * math.cos(beta) ** 2 + d**4 / (b**2 * f**2) * math.sin(beta) ** 2)
     assert r['E_z_lab'] == pytest.approx(eq5, rel=1e-12)
     # Markers take up ~7 px (seed): 40 mm at 15 m -> 7.1 px.
     sim = TankSimulation(sc)
@@ -81,8 +88,9 @@ def test_test_c_resolution_matches_seed():
     assert 2 * f0.marker_radius_px[0] == pytest.approx(0.04 / 5.6e-3, rel=0.05)
     # Right camera: P[0,3] = -fx*B, and the truth projections obey Z = fB/d.
     assert f0.P_right[0, 3] == pytest.approx(-sc.fx * sc.baseline_m)
-    X = triangulate_rectified(f0.marker_uv_left, f0.marker_uv_right, sc.fx, sc.fx,
-                              f0.K_left[0, 2], f0.K_left[1, 2], sc.baseline_m)
+    X = triangulate_rectified(
+        f0.marker_uv_left, f0.marker_uv_right, sc.fx, sc.fx, f0.K_left[0, 2], f0.K_left[1, 2], sc.baseline_m
+    )
     Xc = sim.geom.to_cam(0, f0.marker_xyz)
     np.testing.assert_allclose(X, Xc, atol=1e-9)
 
@@ -91,19 +99,31 @@ def test_tank_wave_components():
     """Components obey finite-depth dispersion (h = 0.32 m) and give Hm0 = Hs, peak at 1/Tp."""
     sim = TankSimulation(TankScenario(duration_s=1.0))
     g = 9.80665
-    np.testing.assert_allclose(sim.omega ** 2, g * sim.k * np.tanh(sim.k * 0.32), rtol=1e-9)
-    assert 4 * math.sqrt(0.5 * np.sum(sim.amp ** 2)) == pytest.approx(0.10, rel=1e-9)
+    np.testing.assert_allclose(sim.omega**2, g * sim.k * np.tanh(sim.k * 0.32), rtol=1e-9)
+    assert 4 * math.sqrt(0.5 * np.sum(sim.amp**2)) == pytest.approx(0.10, rel=1e-9)
     assert sim.freq[np.argmax(sim.amp)] == pytest.approx(1.0, abs=0.03)
     # Intermediate depth at the peak: kh ~ 1.3 (seed: "intermediate water").
     assert 1.1 < wavenumber(1.0, 0.32) * 0.32 < 1.5
 
 
-@pytest.mark.parametrize('kw', [
-    {'depth_m': -0.3}, {'hs_m': 0.5}, {'hs_m': -0.1}, {'gamma': 0.5}, {'fps': 0},
-    {'column_offsets_m': (20.0, 0.0, -20.0)}, {'row_distances_m': (-3.0,)},
-    {'temporal_noise': 'none'}, {'hidden': ((12, 0.0, 1.0),)}, {'probe_marker': 9},
-    {'width': 8}, {'n_components': 0}, {'marker_center_height_m': 0.05},
-])
+@pytest.mark.parametrize(
+    'kw',
+    [
+        {'depth_m': -0.3},
+        {'hs_m': 0.5},
+        {'hs_m': -0.1},
+        {'gamma': 0.5},
+        {'fps': 0},
+        {'column_offsets_m': (20.0, 0.0, -20.0)},
+        {'row_distances_m': (-3.0,)},
+        {'temporal_noise': 'none'},
+        {'hidden': ((12, 0.0, 1.0),)},
+        {'probe_marker': 9},
+        {'width': 8},
+        {'n_components': 0},
+        {'marker_center_height_m': 0.05},
+    ],
+)
 def test_scenario_rejects_impossible_values(kw):
     with pytest.raises(ValueError, match='TankScenario'):
         TankScenario(**kw)
@@ -156,7 +176,7 @@ def test_wave_run_segmentation_accuracy_and_no_phantoms(waves):
     assert series.failure_rate().max() <= 0.005
     assert (series.status != STATUS_LOST).all()
     err = series.elevation - truth['eta']
-    rms = np.sqrt(np.mean(err ** 2, axis=0))
+    rms = np.sqrt(np.mean(err**2, axis=0))
     # Far row (15 m) is worse than the near row (11 m); all far below the
     # 1-pixel resolution E_z_lab = 34 mm (measured 0.3-1.3 mm with the
     # top-edge occlusion correction, 0.3-2.0 mm without).
@@ -217,8 +237,9 @@ def test_long_run_sea_state_against_probe(still):
 
 
 def test_long_gap_lost_short_gap_interpolated():
-    sc = TankScenario(duration_s=4.0, glint_rate=3.0, red_glint_rate=2.0,
-                      hidden=((M5, 1.0, 2.0), (6, 1.0, 1.0 + 2.5 / 30.0)))
+    sc = TankScenario(
+        duration_s=4.0, glint_rate=3.0, red_glint_rate=2.0, hidden=((M5, 1.0, 2.0), (6, 1.0, 1.0 + 2.5 / 30.0))
+    )
     sim = TankSimulation(sc)
     tr, series, truth = _run(sim)
     # Online use: pop_final() after every frame gives the offline series,
@@ -232,10 +253,10 @@ def test_long_gap_lost_short_gap_interpolated():
         if c is not None:
             chunks.append(c)
         assert sum(len(c.stamps_ns) for c in chunks) == max(0, f.index + 1 - 6)
-    np.testing.assert_array_equal(np.concatenate([c.status for c in chunks]),
-                                  series.status[:len(series.status) - 6])
-    np.testing.assert_allclose(np.concatenate([c.xyz_cam for c in chunks]),
-                               series.xyz_cam[:len(series.status) - 6], equal_nan=True)
+    np.testing.assert_array_equal(np.concatenate([c.status for c in chunks]), series.status[: len(series.status) - 6])
+    np.testing.assert_allclose(
+        np.concatenate([c.xyz_cam for c in chunks]), series.xyz_cam[: len(series.status) - 6], equal_nan=True
+    )
     assert chunks[-1].failures_left[M5] == 31
     vis = truth['visible']
     hidden5 = ~vis[:, M5]
@@ -278,7 +299,7 @@ def _disc(size: int, u: float, v: float, r: float, col=(215, 28, 22)) -> np.ndar
 
 def test_subpixel_centroid_and_glint_rejection():
     p = TrackerParams()
-    for (u, v) in [(20.3, 19.7), (20.55, 21.15), (19.9, 20.45)]:
+    for u, v in [(20.3, 19.7), (20.55, 21.15), (19.9, 20.45)]:
         c = segment_box(_disc(41, u, v, 4.0), p, 4.0)
         assert len(c) == 1 and c[0].method == 'colour'
         assert abs(c[0].u - u) < 0.05 and abs(c[0].v - v) < 0.05
@@ -291,12 +312,15 @@ def test_subpixel_centroid_and_glint_rejection():
 
 
 def test_hough_fallback_when_colour_finds_two_blobs():
-    img = np.minimum(_disc(41, 12.3, 20.2, 4.0).astype(int)
-                     + _disc(41, 29.6, 19.4, 4.0).astype(int)
-                     - _disc(41, 0, 0, 0.0).astype(int), 255).astype(np.uint8)
+    img = np.minimum(
+        _disc(41, 12.3, 20.2, 4.0).astype(int)
+        + _disc(41, 29.6, 19.4, 4.0).astype(int)
+        - _disc(41, 0, 0, 0.0).astype(int),
+        255,
+    ).astype(np.uint8)
     c = segment_box(img, TrackerParams(), 4.0)
     assert len(c) == 2 and all(x.method == 'hough' for x in c)
-    for (u, v) in [(12.3, 20.2), (29.6, 19.4)]:
+    for u, v in [(12.3, 20.2), (29.6, 19.4)]:
         d = min(math.hypot(x.u - u, x.v - v) for x in c)
         assert d < 0.2
 
@@ -328,9 +352,14 @@ def test_given_boxes_and_small_images():
     still = TankSimulation(sc.still())
     tr_s, _, _ = _run(still, 5, params=TrackerParams.small_images())
     plane = tr_s.calibrate_still_water()
-    tr = MarkerTracker(f0.K_left, f0.P_right, TrackerParams.small_images(),
-                       boxes_left=f0.marker_uv_left + 3.0, boxes_right=f0.marker_uv_right - 3.0,
-                       plane=plane)
+    tr = MarkerTracker(
+        f0.K_left,
+        f0.P_right,
+        TrackerParams.small_images(),
+        boxes_left=f0.marker_uv_left + 3.0,
+        boxes_right=f0.marker_uv_right - 3.0,
+        plane=plane,
+    )
     eta = []
     for f in sim.frames(copy=False):
         tr.update(f.left, f.right, f.stamp_ns)
@@ -349,8 +378,8 @@ def test_top_edge_centre_ignores_a_hidden_bottom():
     full = segment_box(_disc(41, u, v, r), p, r)[0]
     assert abs(full.v_top - v) < 0.05 and abs(full.v - v) < 0.05
     img = _disc(41, u, v, r)
-    img[int(v + 1.5):] = _disc(41, u, v, 0.0)[int(v + 1.5):]   # bottom ~35 % hidden
+    img[int(v + 1.5) :] = _disc(41, u, v, 0.0)[int(v + 1.5) :]  # bottom ~35 % hidden
     cut = segment_box(img, p, r)[0]
-    assert cut.v < v - 0.5                # the centroid rises with the hidden part
-    assert abs(cut.v_top - v) < 0.05      # the top edge does not
+    assert cut.v < v - 0.5  # the centroid rises with the hidden part
+    assert abs(cut.v_top - v) < 0.05  # the top edge does not
     assert cut.weight < 0.8 * full.weight

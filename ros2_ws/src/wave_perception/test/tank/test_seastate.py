@@ -1,6 +1,7 @@
 """Tests of wave_perception.tank.seastate and its command line (tank.cli) against known truth:
 WAFO's published numbers for sea.dat, sines and JONSWAP series synthesised
 from a known spectrum."""
+
 import json
 import math
 import os
@@ -29,6 +30,7 @@ def sea_result(sea):
 
 # ---------------------------------------------------------------- WAFO sea.dat
 
+
 def test_sea_dat_first_two_waves_match_wafo(sea_result):
     # WAFO TimeSeries.wave_parameters on sea.dat: Hu [0.69, 0.86], Tu [6.10295202, 3.36978685]
     (h0, p0, _), (h1, p1, _) = sea_result.waves[:2]
@@ -47,8 +49,7 @@ def test_sea_dat_upcrossing_start_keeps_wave_before_first_trough(sea):
     t, x = sea
     trough = ss.zero_upcrossing_waves(t, x, 0.0, start='trough')
     up = ss.zero_upcrossing_waves(t, x, 0.0, start='upcrossing')
-    assert [w[1] for w in up[:3]] == pytest.approx([6.25273295, 6.10295202, 3.36978685],
-                                                   abs=1e-6)
+    assert [w[1] for w in up[:3]] == pytest.approx([6.25273295, 6.10295202, 3.36978685], abs=1e-6)
     assert up[1:] == trough
     assert x[0] < 0  # why: the series starts inside a trough
 
@@ -58,8 +59,7 @@ def test_sea_dat_mean_level_equals_wafo_zero_level(sea, sea_result):
     t, x = sea
     zero = ss.analyse_series('sea0', t, x, reference=0.0)
     assert zero.n_waves == sea_result.n_waves
-    assert np.allclose([w[:2] for w in zero.waves], [w[:2] for w in sea_result.waves],
-                       atol=1e-6)
+    assert np.allclose([w[:2] for w in zero.waves], [w[:2] for w in sea_result.waves], atol=1e-6)
 
 
 def test_sea_dat_spectral_summary_matches_wafo(sea_result):
@@ -82,10 +82,11 @@ def test_sea_dat_wave_count_equals_crossing_count(sea, sea_result):
     assert sea_result.n_waves == np.count_nonzero(up > down[0]) - 1
     h = np.array([w[0] for w in sea_result.waves])
     assert sea_result.hmax == h.max()
-    assert sea_result.h1_3 == pytest.approx(np.sort(h)[::-1][:len(h) // 3].mean())
+    assert sea_result.h1_3 == pytest.approx(np.sort(h)[::-1][: len(h) // 3].mean())
 
 
 # ---------------------------------------------------------------- synthetic truth
+
 
 def _sine(a=0.5, period=5.0, fs=4.0, n=1600, phase=0.3):
     t = np.arange(n) / fs
@@ -130,9 +131,9 @@ def test_two_sines_spectral_moments():
     amps, freqs = np.array([0.3, 0.1]), np.array([0.25, 0.6])
     x = sum(a * np.cos(2 * np.pi * f * t + 1.0) for a, f in zip(amps, freqs))
     r = ss.analyse_elevation(x, sample_rate=fs, welch=ss.WelchParams(nperseg=800))
-    m0 = np.sum(amps ** 2) / 2
-    m1 = np.sum(amps ** 2 * freqs) / 2
-    m2 = np.sum(amps ** 2 * freqs ** 2) / 2
+    m0 = np.sum(amps**2) / 2
+    m1 = np.sum(amps**2 * freqs) / 2
+    m2 = np.sum(amps**2 * freqs**2) / 2
     assert r.hm0 == pytest.approx(4 * math.sqrt(m0), rel=2e-3)
     assert r.tm01 == pytest.approx(m0 / m1, rel=5e-3)
     assert r.tm02 == pytest.approx(math.sqrt(m0 / m2), rel=5e-3)
@@ -146,8 +147,11 @@ def _jonswap_series(hs, tp, fs, n, seed, gamma=3.3):
     sigma = np.where(f <= fp, 0.07, 0.09)
     shape = np.zeros_like(f)
     pos = f > 0
-    shape[pos] = (f[pos] ** -5.0 * np.exp(-1.25 * (fp / f[pos]) ** 4)
-                  * gamma ** np.exp(-(f[pos] - fp) ** 2 / (2 * sigma[pos] ** 2 * fp ** 2)))
+    shape[pos] = (
+        f[pos] ** -5.0
+        * np.exp(-1.25 * (fp / f[pos]) ** 4)
+        * gamma ** np.exp(-((f[pos] - fp) ** 2) / (2 * sigma[pos] ** 2 * fp**2))
+    )
     shape[-1] = 0.0  # no Nyquist component
     df = f[1]
     spec = shape * (hs / 4) ** 2 / (shape.sum() * df)
@@ -161,7 +165,7 @@ def test_jonswap_series_recovers_known_spectrum():
     hs, tp, fs = 2.0, 10.0, 4.0
     x, f, spec = _jonswap_series(hs, tp, fs, 43200, seed=3)
     df = f[1]
-    m0, m1, m2 = (np.sum(f ** k * spec) * df for k in range(3))
+    m0, m1, m2 = (np.sum(f**k * spec) * df for k in range(3))
     assert 4 * x.std() == pytest.approx(hs, rel=1e-9)  # construction check
     r = ss.analyse_elevation(x, sample_rate=fs)
     assert r.hm0 == pytest.approx(hs, rel=0.03)
@@ -215,6 +219,7 @@ def test_wave_statistics_on_known_list():
 
 # ---------------------------------------------------------------- bad input
 
+
 def test_nan_is_refused():
     t, x = _sine()
     x = x.copy()
@@ -243,11 +248,9 @@ def test_too_short_for_spectrum():
     with pytest.raises(ValueError, match='too short'):
         ss.analyse_elevation(np.sin(np.arange(10.0)), sample_rate=4.0)
     with pytest.raises(ValueError, match='segment length'):
-        ss.analyse_elevation(np.sin(np.arange(100.0)), sample_rate=4.0,
-                             welch=ss.WelchParams(nperseg=200))
+        ss.analyse_elevation(np.sin(np.arange(100.0)), sample_rate=4.0, welch=ss.WelchParams(nperseg=200))
     with pytest.raises(ValueError, match='overlap'):
-        ss.analyse_elevation(np.sin(np.arange(100.0)), sample_rate=4.0,
-                             welch=ss.WelchParams(nperseg=32, noverlap=32))
+        ss.analyse_elevation(np.sin(np.arange(100.0)), sample_rate=4.0, welch=ss.WelchParams(nperseg=32, noverlap=32))
 
 
 def test_fewer_than_two_waves_is_refused():
@@ -276,16 +279,32 @@ def test_split_at_gaps_cuts_without_inventing():
     t[60:] += 5.0
     pieces = ss.split_at_gaps(t, x)
     assert [p[0].size for p in pieces] == [30, 29, 40]
-    assert np.array_equal(np.concatenate([p[1] for p in pieces]),
-                          np.delete(x, 30))
+    assert np.array_equal(np.concatenate([p[1] for p in pieces]), np.delete(x, 30))
     assert pieces[2][0][0] == pytest.approx(11.0)
 
 
 # ---------------------------------------------------------------- JSON, tables, CLI
 
-REQUIRED_KEYS = {'n_waves', 'hmax', 'hmean', 'hrms', 'h1_10', 't1_10', 'h1_3', 't1_3',
-                 'tmean', 'hm0', 'tp', 'fp', 'tm01', 'tm02', 'std', 'skewness',
-                 'kurtosis', 'waves'}
+REQUIRED_KEYS = {
+    'n_waves',
+    'hmax',
+    'hmean',
+    'hrms',
+    'h1_10',
+    't1_10',
+    'h1_3',
+    't1_3',
+    'tmean',
+    'hm0',
+    'tp',
+    'fp',
+    'tm01',
+    'tm02',
+    'std',
+    'skewness',
+    'kurtosis',
+    'waves',
+}
 
 
 def test_to_json_dict(sea_result):
@@ -305,8 +324,22 @@ def test_print_tables_side_by_side(sea_result, capsys):
     text = cli.print_tables({'WG': sea_result, 'M5': other}, unit='mm')
     out = capsys.readouterr().out
     assert text in out
-    for label in ('Hmax', 'H1/10', 'H1/3', 'Hmean', 'T1/10', 'T1/3', 'Tmean', 'Nwaves',
-                  'Hm0', 'Tp', 'Tm01', 'Tm02', 'Skewness', 'Kurtosis'):
+    for label in (
+        'Hmax',
+        'H1/10',
+        'H1/3',
+        'Hmean',
+        'T1/10',
+        'T1/3',
+        'Tmean',
+        'Nwaves',
+        'Hm0',
+        'Tp',
+        'Tm01',
+        'Tm02',
+        'Skewness',
+        'Kurtosis',
+    ):
         assert label in text
     wg_rows = [line for line in text.splitlines() if line.strip().startswith('WG')]
     assert len(wg_rows) == 3  # one row per table
@@ -326,8 +359,7 @@ def test_cli_on_sea_dat_writes_json_and_plots(tmp_path, capsys, sea_result):
     assert data['elevation']['n_waves'] == sea_result.n_waves
     assert data['elevation']['hm0'] == pytest.approx(sea_result.hm0)
     pngs = sorted(p.name for p in plots.iterdir())
-    assert pngs == ['elevation_elevation.png', 'elevation_height_hist.png',
-                    'elevation_spectrum.png']
+    assert pngs == ['elevation_elevation.png', 'elevation_height_hist.png', 'elevation_spectrum.png']
     for name in pngs:
         assert (plots / name).read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
     assert 'ZERO-UPCROSSING' in capsys.readouterr().out
@@ -343,8 +375,7 @@ def test_cli_single_column_comma_file_with_rate(tmp_path, capsys):
     assert r1['waves'][0]['period'] == pytest.approx(5.0, abs=1e-6)
 
     three = tmp_path / 'three.csv'
-    three.write_text('time,junk,eta\n' + '\n'.join(
-        f'{a:.3f},{7.0},{b:.9f}' for a, b in zip(t, x)))
+    three.write_text('time,junk,eta\n' + '\n'.join(f'{a:.3f},{7.0},{b:.9f}' for a, b in zip(t, x)))
     assert cli.main(['--csv', str(three), '--column', '2', '--json', str(out_json)]) == 0
     r3 = json.loads(out_json.read_text())['elevation']
     assert r3['n_waves'] == r1['n_waves']
@@ -352,15 +383,17 @@ def test_cli_single_column_comma_file_with_rate(tmp_path, capsys):
     capsys.readouterr()
 
 
-@pytest.mark.parametrize('content,args,needle', [
-    ('1.0\n2.0\n3.0\n', [], '--rate'),
-    ('0 1\n0.25 nan\n', [], 'NaN'),
-    ('0 1\n0.25 2 3\n', [], 'columns'),
-    ('0 1\n0.25 2\n', ['--column', '4'], 'out of range'),
-    ('\n'.join(f'{i / 4} {math.sin(i / 3)}' for i in range(200)),
-     ['--window', 'nosuchwindow'], 'nosuchwindow'),
-    ('0 1\n0.25 2\n', [], 'too short'),
-])
+@pytest.mark.parametrize(
+    'content,args,needle',
+    [
+        ('1.0\n2.0\n3.0\n', [], '--rate'),
+        ('0 1\n0.25 nan\n', [], 'NaN'),
+        ('0 1\n0.25 2 3\n', [], 'columns'),
+        ('0 1\n0.25 2\n', ['--column', '4'], 'out of range'),
+        ('\n'.join(f'{i / 4} {math.sin(i / 3)}' for i in range(200)), ['--window', 'nosuchwindow'], 'nosuchwindow'),
+        ('0 1\n0.25 2\n', [], 'too short'),
+    ],
+)
 def test_cli_errors_are_one_line(tmp_path, capsys, content, args, needle):
     f = tmp_path / 'bad.txt'
     f.write_text(content)

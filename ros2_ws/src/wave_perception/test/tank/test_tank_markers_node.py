@@ -1,4 +1,5 @@
 """The tank marker node as an adapter: search boxes from YAML, frames that never arrive, bad boxes."""
+
 from __future__ import annotations
 
 from pathlib import Path
@@ -39,15 +40,16 @@ def _feed(node, messages, skip=()):
 
 def test_boxes_from_yaml_name_the_markers_and_dropped_frames_are_interpolated(ros, messages, tmp_path):
     truth = next(deserialize_message(d, MarkerArray) for t, d in messages if t == '/truth/markers')
-    boxes = {f'buoy{i}': {'left': [m.u_left, m.v_left], 'right': [m.u_right, m.v_right]}
-             for i, m in enumerate(truth.markers)}
+    boxes = {
+        f'buoy{i}': {'left': [m.u_left, m.v_left], 'right': [m.u_right, m.v_right]} for i, m in enumerate(truth.markers)
+    }
     path = tmp_path / 'boxes.yaml'
     path.write_text(yaml.safe_dump(boxes))
     node = TankMarkersNode(parameter_overrides=[Parameter('boxes_file', value=str(path))])
-    got = _feed(node, messages, skip={60, 61})     # two frames never arrive
+    got = _feed(node, messages, skip={60, 61})  # two frames never arrive
     assert [m.name for m in got[0].markers] == list(boxes)
     stamps = np.array([m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got])
-    assert np.all(np.diff(stamps) > 0) and np.max(np.diff(stamps)) < 40_000_000   # no hole in time
+    assert np.all(np.diff(stamps) > 0) and np.max(np.diff(stamps)) < 40_000_000  # no hole in time
     status = np.array([[m.status for m in msg.markers] for msg in got])
     assert (status == MarkerObservation.STATUS_INTERPOLATED).any()
     assert (status == MarkerObservation.STATUS_LOST).sum() == 0

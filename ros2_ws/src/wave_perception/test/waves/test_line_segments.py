@@ -1,4 +1,5 @@
 """Compiled segment stages of the wave-line detector on point sets with known lines."""
+
 import math
 
 import numpy as np
@@ -17,8 +18,7 @@ def _points(*runs):
     return np.ascontiguousarray(pts[np.lexsort((pts[:, 0], pts[:, 1]))])
 
 
-MERGE = dict(band=2.0, max_gap=16.0, min_length=30.0, merge_theta=math.radians(4.0),
-             merge_rho=4.0, merge_gap=40.0)
+MERGE = dict(band=2.0, max_gap=16.0, min_length=30.0, merge_theta=math.radians(4.0), merge_rho=4.0, merge_gap=40.0)
 
 
 def _run(pts, raw):
@@ -81,7 +81,7 @@ def test_standard_hough_lines_take_unused_pixels_once():
     # the same line twice (as two accumulator peaks): the second finds its pixels used; merging
     # is off (no perpendicular offset is <= -1 px), so only the used-pixel rule leaves one row
     raw = np.array([(40.0, math.pi / 2), (40.5, math.pi / 2)])
-    no_merge = {**MERGE, "merge_rho": -1.0}
+    no_merge = {**MERGE, 'merge_rho': -1.0}
     rows = ls.segments_from_standard(pts, raw, 0.0, *no_merge.values())
     assert rows.shape[0] == 1
     assert rows[0, ls.P0U] == 0.0 and rows[0, ls.P1U] == 299.0
@@ -219,8 +219,9 @@ def test_affine_fit_matches_least_squares():
         assert np.allclose(ls._affine_fit(a, y, use), ref, rtol=1e-9, atol=1e-9)
 
 
-def _swell_disparity(h=0.5, amp=0.1, wavelength=8.0, phase_m=0.0, f=440.0, baseline=0.12, rows=200,
-                     cols=64, horizon=10.0):
+def _swell_disparity(
+    h=0.5, amp=0.1, wavelength=8.0, phase_m=0.0, f=440.0, baseline=0.12, rows=200, cols=64, horizon=10.0
+):
     """Disparity (px) of a long-crested sinusoidal sea eta = amp cos(2 pi (x - phase_m) / wavelength)
     seen by a level camera h m up (horizon at row ``horizon``, every column alike), by marching
     each row's ray; and the rows of the crests the rays touch (px, sub-pixel)."""
@@ -261,7 +262,7 @@ def test_elevation_ridges_mark_crests_that_hide_nothing():
     # with the crest at 1 m in view too, its trough in front is not: it stays unmarked
     d1, rows1, x1 = _swell_disparity(amp=0.05, wavelength=10.0, phase_m=1.0, rows=260)
     r1 = ls.elevation_ridges(d1, d1 > 0, below, vh, 0.12, 0.08, 2, 3)
-    assert x1[0] == 1.0 and rows1[0] < 250 and not r1[int(rows1[0]) - 20:, 32].any()
+    assert x1[0] == 1.0 and rows1[0] < 250 and not r1[int(rows1[0]) - 20 :, 32].any()
     assert np.abs(np.flatnonzero(r1[:, 32]) - rows1[1]).min() <= 1.0  # the 11 m crest
 
 
@@ -283,9 +284,9 @@ def test_elevation_ridges_need_the_prominence_on_both_sides():
     d2 = d.copy()
     r_full = ls.elevation_ridges(d, valid, below, vh, 0.12, 0.02, 2, 3)
     v_c = np.flatnonzero(r_full[:, 32])[-1]  # the nearest crest
-    d2[v_c + 1:v_c + 9] = 0.0
+    d2[v_c + 1 : v_c + 9] = 0.0
     r2 = ls.elevation_ridges(d2, d2 > 0, below, vh, 0.12, 0.02, 2, 3)
-    assert r2[:v_c + 1, 32].sum() < r_full[:v_c + 1, 32].sum()
+    assert r2[: v_c + 1, 32].sum() < r_full[: v_c + 1, 32].sum()
 
 
 def test_crest_height_from_the_disparity_in_front_of_the_crest():

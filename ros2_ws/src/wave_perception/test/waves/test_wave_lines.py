@@ -6,6 +6,7 @@ behind (above) each synthetic crest line an occlusion hole of known height is cu
 is the crest line's (rho, theta) and extent; ranges are checked against h / tan(angle below the
 horizon) computed here independently (horizon normal from a cross product of two horizon rays).
 """
+
 import math
 
 import numpy as np
@@ -13,8 +14,14 @@ import pytest
 
 
 from wave_perception.waves import lines as wl  # noqa: E402
-from wave_perception.geometry.sea_plane import (CameraModel, attitude_from_horizon, horizon_from_attitude,
-                                                project_sea_point, range_from_disparity, sea_point)
+from wave_perception.geometry.sea_plane import (
+    CameraModel,
+    attitude_from_horizon,
+    horizon_from_attitude,
+    project_sea_point,
+    range_from_disparity,
+    sea_point,
+)
 from wave_perception.waves.bench import lines_benchmark
 from wave_perception.waves.lines import WaveLineDetector, WaveLineParams
 
@@ -27,8 +34,7 @@ CAM = CameraModel(fx=500.0, fy=500.0, cx=320.0, cy=180.0, baseline=B, camera_hei
 # ----------------------------------------------------------------------------- scene helpers
 def up_vector(roll, pitch):
     """World 'up' in the optical frame (x right, y down, z fwd), written out from the rotation."""
-    return np.array([-math.sin(roll) * math.cos(pitch), -math.cos(roll) * math.cos(pitch),
-                     math.sin(pitch)])
+    return np.array([-math.sin(roll) * math.cos(pitch), -math.cos(roll) * math.cos(pitch), math.sin(pitch)])
 
 
 def sea_disparity(roll=0.0, pitch=0.0, cam=CAM, sky=np.nan):
@@ -59,11 +65,13 @@ def match(lines, rho, theta, u_range):
     best = None
     for ln in lines:
         dth = abs((ln.theta - theta + math.pi / 2) % math.pi - math.pi / 2)
-        off = max(abs(ln.u1 * math.cos(theta) + ln.v1 * math.sin(theta) - rho),
-                  abs(ln.u2 * math.cos(theta) + ln.v2 * math.sin(theta) - rho))
+        off = max(
+            abs(ln.u1 * math.cos(theta) + ln.v1 * math.sin(theta) - rho),
+            abs(ln.u2 * math.cos(theta) + ln.v2 * math.sin(theta) - rho),
+        )
         if best is None or off + 10 * dth < best[1] + 10 * best[2]:
             best = (ln, off, dth)
-    assert best is not None, "no line detected"
+    assert best is not None, 'no line detected'
     ln, off, dth = best
     return ln, off, math.degrees(dth)
 
@@ -94,8 +102,9 @@ HORIZON = horizon_from_attitude(0.0, 0.0, CAM)  # (0, cy)
 
 
 # ----------------------------------------------------------------------------- geometry
-@pytest.mark.parametrize("roll,pitch", [(0.0, 0.0), (math.radians(4), math.radians(-6)),
-                                        (math.radians(-10), math.radians(3))])
+@pytest.mark.parametrize(
+    'roll,pitch', [(0.0, 0.0), (math.radians(4), math.radians(-6)), (math.radians(-10), math.radians(3))]
+)
 def test_range_from_horizon_matches_independent_depression(roll, pitch):
     slope, intercept = horizon_from_attitude(roll, pitch, CAM)
     # horizon normal from two rays on the imaged horizon line (independent of the rotation code)
@@ -144,7 +153,7 @@ def test_range_from_disparity_on_sea_plane():
 
 
 # ----------------------------------------------------------------------------- detector
-@pytest.mark.parametrize("mode", ["probabilistic", "standard"])
+@pytest.mark.parametrize('mode', ['probabilistic', 'standard'])
 def test_crest_lines_found_and_clutter_rejected(mode):
     d, truth = scene()
     det = WaveLineDetector(WaveLineParams(hough_mode=mode))
@@ -174,7 +183,7 @@ def test_water_beyond_max_range_is_not_searched():
     limit = 0.5 * (ranges[-1] + ranges[-2])  # between the two farthest crests
     near = WaveLineDetector(WaveLineParams(max_range_m=limit)).detect(d, camera=CAM, horizon=HORIZON).lines
     assert sorted(ln.range for ln in near) == pytest.approx(ranges[:-1], rel=1e-3)
-    with pytest.raises(ValueError, match="max_range_m"):
+    with pytest.raises(ValueError, match='max_range_m'):
         WaveLineParams(max_range_m=-1.0).validate()
 
 
@@ -183,7 +192,8 @@ def test_without_direction_filter_the_clutter_line_is_reported():
     # the clutter hole's edge is 2.9 m long on the sea plane: the length filter is off here so
     # that only the direction filter is under test
     res = WaveLineDetector(WaveLineParams(direction_filter=False, min_crest_length_m=0.0)).detect(
-        d, camera=CAM, horizon=HORIZON)
+        d, camera=CAM, horizon=HORIZON
+    )
     thetas = [ln.theta for ln in res.lines]
     assert any(abs((t - CLUTTER[2] + math.pi / 2) % math.pi - math.pi / 2) < math.radians(5) for t in thetas)
 
@@ -217,7 +227,7 @@ def test_crest_range_from_disparity_below_the_line():
         assert ln.range == pytest.approx(expected, rel=0.02)
         # noise-free map: the std is the matcher's disparity noise propagated, Z^2 sigma_d / (f B)
         sigma_d = WaveLineParams().disparity_std_px
-        assert ln.range_std == pytest.approx(ln.range ** 2 * sigma_d / (CAM.fx * B), rel=0.05)
+        assert ln.range_std == pytest.approx(ln.range**2 * sigma_d / (CAM.fx * B), rel=0.05)
         assert ln.bearing == pytest.approx(math.atan2(-(um - CAM.cx) / CAM.fx, 1.0), abs=0.02)
 
 
@@ -287,8 +297,9 @@ def test_crest_that_hides_nothing_is_found_by_its_elevation_ridge():
     th = math.pi / 2
 
     def on_crest(lines):
-        return [ln for ln in lines
-                if max(abs(ln.v1 - crest_row[k]), abs(ln.v2 - crest_row[k])) <= 1.5 and ln.length >= 200]
+        return [
+            ln for ln in lines if max(abs(ln.v1 - crest_row[k]), abs(ln.v2 - crest_row[k])) <= 1.5 and ln.length >= 200
+        ]
 
     off = WaveLineDetector().detect(d, camera=CAM, horizon=HORIZON)
     assert not on_crest(off.lines)
@@ -336,8 +347,7 @@ def test_confidence_and_grey_sources():
     d, truth = scene(with_clutter=False)
     conf = np.where(np.isfinite(d), 0.9, 0.05).astype(np.float32)
     conf += np.random.default_rng(0).normal(0, 0.02, conf.shape).astype(np.float32)
-    res = WaveLineDetector(WaveLineParams(source="confidence")).detect(conf, camera=CAM, horizon=HORIZON,
-                                                                        disparity=d)
+    res = WaveLineDetector(WaveLineParams(source='confidence')).detect(conf, camera=CAM, horizon=HORIZON, disparity=d)
     assert res.source == wl.SOURCE_CONFIDENCE
     for rho, th, ur, area in truth:
         ln, off, dth = match(res.lines, rho, th, ur)
@@ -349,8 +359,7 @@ def test_confidence_and_grey_sources():
         dist = u * math.cos(th) + v * math.sin(th) - rho
         grey[(dist >= 0) & (dist < 5) & (u >= ur[0]) & (u <= ur[1])] = 200
     grey[:180] = 230  # sky
-    res = WaveLineDetector(WaveLineParams(source="rgb")).detect(np.dstack([grey] * 3), camera=CAM,
-                                                                horizon=HORIZON)
+    res = WaveLineDetector(WaveLineParams(source='rgb')).detect(np.dstack([grey] * 3), camera=CAM, horizon=HORIZON)
     assert res.source == wl.SOURCE_RGB
     for rho, th, ur, _ in truth:
         ln, off, dth = match(res.lines, rho, th, ur)
@@ -368,8 +377,9 @@ def test_unmatched_far_field_under_the_horizon():
     rho, th = line_through(320.0, 260.0, math.pi / 2)
     cut_hole(d, rho, th, 12.0, (80.0, 560.0))
     keep = WaveLineDetector().detect(d, camera=CAM, horizon=HORIZON).lines
-    drop = WaveLineDetector(WaveLineParams(drop_holes_touching_horizon=True)).detect(
-        d, camera=CAM, horizon=HORIZON).lines
+    drop = (
+        WaveLineDetector(WaveLineParams(drop_holes_touching_horizon=True)).detect(d, camera=CAM, horizon=HORIZON).lines
+    )
     assert len(drop) == 1 and match(drop, rho, th, (80, 560))[1] <= 3
     # by default the far-field boundary is kept as a (far) line as well: lines there are cheap
     # to reject downstream by range, crests whose shadows join the far field are not lost
@@ -380,7 +390,7 @@ def test_horizon_range_uses_heave():
     grey = np.full((H, W), 90, np.uint8)
     grey[250:256, 100:540] = 200  # one bright crest face, top edge at v = 250
     grey[:180] = 230
-    det = WaveLineDetector(WaveLineParams(source="rgb"))
+    det = WaveLineDetector(WaveLineParams(source='rgb'))
     r0 = det.detect(grey, camera=CAM, horizon=HORIZON).lines
     r1 = det.detect(grey, camera=CAM, horizon=HORIZON, heave=0.3)
     assert r1.camera_height == pytest.approx(HEIGHT + 0.3)
@@ -403,20 +413,20 @@ def test_dominant_direction_follows_slow_rotation():
 
 def test_bad_input_raises_value_error():
     det = WaveLineDetector()
-    with pytest.raises(ValueError, match="image"):
+    with pytest.raises(ValueError, match='image'):
         det.detect(np.zeros((10, 10, 3), np.float32), camera=CAM)
-    with pytest.raises(ValueError, match="mask"):
+    with pytest.raises(ValueError, match='mask'):
         det.detect(np.zeros((10, 10), np.float32), np.ones((5, 5), bool), camera=CAM)
-    with pytest.raises(ValueError, match="camera"):
+    with pytest.raises(ValueError, match='camera'):
         det.detect(np.zeros((10, 10), np.float32), camera=None)
-    with pytest.raises(ValueError, match="camera_height"):
+    with pytest.raises(ValueError, match='camera_height'):
         CameraModel(500, 500, 320, 180, 0.12, -1.0)
-    with pytest.raises(ValueError, match="hough_mode"):
-        WaveLineDetector(WaveLineParams(hough_mode="fast"))
-    with pytest.raises(ValueError, match="horizon"):
-        det.detect(np.zeros((10, 10), np.float32), camera=CAM, horizon=(float("nan"), 3.0))
+    with pytest.raises(ValueError, match='hough_mode'):
+        WaveLineDetector(WaveLineParams(hough_mode='fast'))
+    with pytest.raises(ValueError, match='horizon'):
+        det.detect(np.zeros((10, 10), np.float32), camera=CAM, horizon=(float('nan'), 3.0))
 
 
 def test_benchmark_returns_numbers():
     out = lines_benchmark(n_frames=3)
-    assert out["detector_ms"] > 0 and out["tracker_ms"] > 0 and out["lines_per_frame"] >= 2
+    assert out['detector_ms'] > 0 and out['tracker_ms'] > 0 and out['lines_per_frame'] >= 2

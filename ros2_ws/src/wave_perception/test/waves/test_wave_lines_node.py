@@ -1,5 +1,6 @@
 """wave_lines node: a frame waits for its horizon instead of falling back to the IMU (the node's
 handlers are called directly; no ROS graph)."""
+
 from __future__ import annotations
 
 import time
@@ -31,7 +32,7 @@ def _node(**params) -> tuple[WaveLinesNode, list]:
 
 def _frame(node: WaveLinesNode, sec: int) -> None:
     header = Header(stamp=Time(sec=sec), frame_id='stereo_left_optical')
-    disp = np.full((H, W), -1.0, np.float32)   # all invalid: no lines, but a frame all the same
+    disp = np.full((H, W), -1.0, np.float32)  # all invalid: no lines, but a frame all the same
     msg = DisparityImage(header=header, f=FX, t=B, min_disparity=0.0, max_disparity=64.0, delta_d=1 / 16)
     msg.image = array_to_image(disp, '32FC1', header)
     node._pair('left', sec * 10**9, msg)
@@ -52,7 +53,7 @@ def test_a_frame_waits_for_its_horizon_when_one_is_expected(ros):
     node, out = _node(expect_horizon=True, horizon_wait=30.0)
     _imu(node, 5)
     _frame(node, 5)
-    assert out == []                       # the IMU is there, but the horizon of this frame may come
+    assert out == []  # the IMU is there, but the horizon of this frame may come
     _horizon(node, 5)
     assert len(out) == 1 and out[0].reference == TrackedWaveArray.REFERENCE_HORIZON
     assert out[0].header.stamp.sec == 5
@@ -76,14 +77,14 @@ def test_without_its_horizon_a_frame_goes_on_with_the_imu_after_the_wait(ros):
 
 def test_frames_waiting_for_one_late_horizon_go_on_in_order(ros):
     node, out = _node(horizon_wait=30.0)
-    node.count_publishers = lambda topic: 1   # a horizon node is up
+    node.count_publishers = lambda topic: 1  # a horizon node is up
     for sec in (5, 6, 7):
         _imu(node, sec)
         _frame(node, sec)
     assert out == []
-    _horizon(node, 6)                      # frames 5 and 6 are settled; 7 waits on
+    _horizon(node, 6)  # frames 5 and 6 are settled; 7 waits on
     assert [m.header.stamp.sec for m in out] == [5, 6]
-    assert node.drops.total == 0           # none hit the stamp-not-newer drop
+    assert node.drops.total == 0  # none hit the stamp-not-newer drop
     _horizon(node, 7)
     assert [m.header.stamp.sec for m in out] == [5, 6, 7]
     assert [m.reference for m in out] == [TrackedWaveArray.REFERENCE_IMU] + [TrackedWaveArray.REFERENCE_HORIZON] * 2
@@ -96,14 +97,14 @@ def test_the_timer_lets_a_frame_go_when_its_horizon_is_late(ros):
     _frame(node, 5)
     assert out == []
     time.sleep(0.06)
-    node._flush_waiting()                  # what the node's 50 Hz timer calls
+    node._flush_waiting()  # what the node's 50 Hz timer calls
     assert len(out) == 1 and out[0].reference == TrackedWaveArray.REFERENCE_IMU
     node.destroy_node()
 
 
 def test_no_horizon_node_means_no_wait(ros):
-    node, out = _node(horizon_wait=30.0)   # no horizon publisher, none expected
-    node.count_publishers = lambda topic: 0   # a stale participant of an earlier test must not count
+    node, out = _node(horizon_wait=30.0)  # no horizon publisher, none expected
+    node.count_publishers = lambda topic: 0  # a stale participant of an earlier test must not count
     _imu(node, 5)
     _frame(node, 5)
     assert len(out) == 1 and out[0].reference == TrackedWaveArray.REFERENCE_IMU

@@ -4,6 +4,7 @@ A deep-water wave of period T = 4 s moves at the phase speed c = g T / (2 pi) = 
 time to impact must count down in real time.  Ranges of a fixed wave seen from a pitching,
 rolling (and heaving) boat come from exact projections of the sea point into the image.
 """
+
 import math
 import random
 
@@ -15,15 +16,20 @@ from wave_perception.geometry.sea_plane import CameraModel, horizon_from_attitud
 from wave_perception.waves.lines import DetectedLine, RANGE_FROM_HORIZON, SIZE_LARGE
 from wave_perception.waves.bench import tracker_benchmark
 from wave_perception.waves.tracker import (  # noqa: E402
-    REFERENCE_HORIZON, TrackerParams, WaveMeasurement, WaveTracker,
-    image_point_to_range, measurements_from_lines)
+    REFERENCE_HORIZON,
+    TrackerParams,
+    WaveMeasurement,
+    WaveTracker,
+    image_point_to_range,
+    measurements_from_lines,
+)
 
 G = 9.81
 C_PHASE = G * 4.0 / (2 * math.pi)  # m/s, deep water, T = 4 s
 CAM = CameraModel(fx=500.0, fy=500.0, cx=320.0, cy=180.0, baseline=0.12, camera_height=1.5)
 
 # scripted measurements carry their true noise as range_std: the tracker uses it (meas_noise="line")
-SCRIPTED = TrackerParams(meas_noise="line")
+SCRIPTED = TrackerParams(meas_noise='line')
 
 
 def approaching(r0=70.0, t_end=8.0, rate=10.0, rel_noise=0.03, seed=3):
@@ -87,8 +93,10 @@ def boat_motion(t):
 def test_boat_pitch_alone_gives_no_closing_speed_with_horizon_reference():
     rng = np.random.default_rng(5)
     x, y = 35.0, 2.0  # fixed crest point on the sea plane, m
-    params = {"horizon": TrackerParams(reference="horizon", meas_noise="line"),
-              "none": TrackerParams(reference="none", meas_noise="line")}
+    params = {
+        'horizon': TrackerParams(reference='horizon', meas_noise='line'),
+        'none': TrackerParams(reference='none', meas_noise='line'),
+    }
     trackers = {k: WaveTracker(p) for k, p in params.items()}
     ranges = {k: [] for k in params}
     max_speed = {k: 0.0 for k in params}
@@ -104,16 +112,16 @@ def test_boat_pitch_alone_gives_no_closing_speed_with_horizon_reference():
             snap = trk.update(t, [WaveMeasurement(r, 1.0, b)])
             if t > 3.0 and snap.tracks:
                 max_speed[ref] = max(max_speed[ref], abs(snap.tracks[0].closing_speed))
-    assert abs(np.mean(ranges["horizon"]) - math.hypot(x, y)) < 0.5
-    end = trackers["horizon"]._make_snapshot(7.9).tracks
+    assert abs(np.mean(ranges['horizon']) - math.hypot(x, y)) < 0.5
+    end = trackers['horizon']._make_snapshot(7.9).tracks
     # one track follows the crest; with 1 m range noise at 35 m its speed std settles at 1.1 m/s,
     # not to the 1 m/s a confirmed track needs (TrackerParams.confirm_speed_rel/_floor)
     assert len(end) == 1 and end[0].hits > 70
-    assert max_speed["horizon"] < 0.5
+    assert max_speed['horizon'] < 0.5
     assert abs(end[0].closing_speed) < 3 * end[0].closing_speed_std + 0.1
     # the same images without the horizon reference see the wave run back and forth
-    assert np.nanstd(ranges["none"]) > 5.0
-    assert max_speed["none"] > 2.0 or len(trackers["none"]._make_snapshot(7.9).tracks) != 1
+    assert np.nanstd(ranges['none']) > 5.0
+    assert max_speed['none'] > 2.0 or len(trackers['none']._make_snapshot(7.9).tracks) != 1
 
 
 def test_imu_reference_removes_pitch_roll_and_heave():
@@ -121,22 +129,24 @@ def test_imu_reference_removes_pitch_roll_and_heave():
     for t in np.arange(0.0, 4.0, 0.25):
         roll, pitch, heave = boat_motion(t)
         u, v = project_sea_point(x, y, CAM, roll, pitch, heave=heave)
-        r, b = image_point_to_range(float(u), float(v), CAM, "imu", roll=roll, pitch=pitch, heave=heave)
+        r, b = image_point_to_range(float(u), float(v), CAM, 'imu', roll=roll, pitch=pitch, heave=heave)
         assert r == pytest.approx(math.hypot(x, y), rel=1e-9)
         assert b == pytest.approx(math.atan2(y, x), abs=1e-9)
         # the horizon sees pitch and roll but not heave: range scales by h / (h + heave)
         line = horizon_from_attitude(roll, pitch, CAM)
-        rh, _ = image_point_to_range(float(u), float(v), CAM, "horizon", horizon=line)
+        rh, _ = image_point_to_range(float(u), float(v), CAM, 'horizon', horizon=line)
         assert rh == pytest.approx(math.hypot(x, y) * 1.5 / (1.5 + heave), rel=1e-9)
-        rh2, _ = image_point_to_range(float(u), float(v), CAM, "horizon", horizon=line, heave=heave)
+        rh2, _ = image_point_to_range(float(u), float(v), CAM, 'horizon', horizon=line, heave=heave)
         assert rh2 == pytest.approx(math.hypot(x, y), rel=1e-9)
 
 
 def clutter_frames(n, k, seed):
     rnd = random.Random(seed)
     for i in range(n):
-        yield 0.1 * i, [WaveMeasurement(r, 0.05 * r, rnd.uniform(-0.5, 0.5))
-                        for r in (rnd.uniform(5.0, 80.0) for _ in range(k))]
+        yield (
+            0.1 * i,
+            [WaveMeasurement(r, 0.05 * r, rnd.uniform(-0.5, 0.5)) for r in (rnd.uniform(5.0, 80.0) for _ in range(k))],
+        )
 
 
 def test_clutter_creates_no_confirmed_tracks():
@@ -165,7 +175,7 @@ def test_lines_known_to_be_low_are_not_tracked():
     # the same approaching crest, its lines reporting a crest height of 1 cm (a calm sea's
     # ripples), 20 cm, or none: with min_line_height_m 4 cm the low one is never tracked
     ts, _, z, sig = approaching(r0=60.0, t_end=6.0)
-    params = TrackerParams(meas_noise="line", min_line_height_m=0.04, height_history=5)
+    params = TrackerParams(meas_noise='line', min_line_height_m=0.04, height_history=5)
     rng = np.random.default_rng(1)
     for height, tracked in ((0.01, False), (0.2, True), (math.nan, True)):
         trk = WaveTracker(params)
@@ -209,11 +219,11 @@ def test_small_crest_behind_a_wave_does_not_pull_its_track():
                 speeds.append((near.closing_speed, near.range - r))
         return np.array(speeds)
 
-    filtered = run(TrackerParams(meas_noise="line"))
+    filtered = run(TrackerParams(meas_noise='line'))
     assert filtered.shape[0] == int((ts >= 2.0).sum())  # tracked throughout
     speed_err, range_err = np.abs(filtered[:, 0] - C_PHASE), np.abs(filtered[:, 1])
     assert np.median(speed_err) < 0.5 and np.median(range_err) < 0.3 and np.max(range_err) < 1.0
-    unfiltered = run(TrackerParams(meas_noise="line", min_line_height_m=0.0))
+    unfiltered = run(TrackerParams(meas_noise='line', min_line_height_m=0.0))
     # without the height filter, the wave's track is on the small crest for a while (the defect)
     assert np.max(np.abs(unfiltered[:, 1])) > 1.0
 
@@ -300,8 +310,9 @@ def test_prediction_between_frames_counts_down_and_leaves_the_tracker_unchanged(
         m = [WaveMeasurement(zz, s, 0.0)]
         snap, ref = with_pred.update(t, m), without.update(t, m)
         assert not snap.predicted
-        assert [(a.id, a.range, a.closing_speed, a.confirmed, a.hits) for a in snap.tracks] == \
-            [(b.id, b.range, b.closing_speed, b.confirmed, b.hits) for b in ref.tracks]
+        assert [(a.id, a.range, a.closing_speed, a.confirmed, a.hits) for a in snap.tracks] == [
+            (b.id, b.range, b.closing_speed, b.confirmed, b.hits) for b in ref.tracks
+        ]
         for dt in (0.1, 0.2):
             pred = with_pred.predict(t + dt)
             assert pred.predicted and pred.stamp_s == t + dt
@@ -313,11 +324,11 @@ def test_prediction_between_frames_counts_down_and_leaves_the_tracker_unchanged(
                 assert a.range_std > b.range_std and a.closing_speed_std > b.closing_speed_std
                 assert a.age == pytest.approx(b.age + dt)
                 if math.isfinite(b.time_to_impact):
-                    assert a.time_to_impact == pytest.approx(b.time_to_impact - dt)   # real time
+                    assert a.time_to_impact == pytest.approx(b.time_to_impact - dt)  # real time
             if snap.has_next_impact:
                 assert pred.next_impact_id == snap.next_impact_id
                 assert pred.next_time_to_impact == pytest.approx(snap.next_time_to_impact - dt)
-    assert snap.has_next_impact   # the wave was confirmed, so the countdown above was checked
+    assert snap.has_next_impact  # the wave was confirmed, so the countdown above was checked
     late = with_pred.predict(ts[-1] + 0.3)
     assert abs(late.tracks[0].time_to_impact - (r_true[-1] / C_PHASE - 0.3)) < 3 * late.tracks[0].time_to_impact_std
     # predicted past the bow, the crest has arrived: it is no longer the next impact
@@ -331,24 +342,39 @@ def test_prediction_between_frames_counts_down_and_leaves_the_tracker_unchanged(
 
 
 def test_measurements_from_detected_lines_and_bad_input():
-    lines = [DetectedLine(0, 200, 600, 200, 200.0, math.pi / 2, range=20.0, range_std=0.5, bearing=0.1,
-                          range_source=RANGE_FROM_HORIZON, occlusion_area=50.0, size_class=2, score=0.9),
-             DetectedLine(0, 100, 600, 100, 100.0, math.pi / 2)]  # no range: skipped
+    lines = [
+        DetectedLine(
+            0,
+            200,
+            600,
+            200,
+            200.0,
+            math.pi / 2,
+            range=20.0,
+            range_std=0.5,
+            bearing=0.1,
+            range_source=RANGE_FROM_HORIZON,
+            occlusion_area=50.0,
+            size_class=2,
+            score=0.9,
+        ),
+        DetectedLine(0, 100, 600, 100, 100.0, math.pi / 2),
+    ]  # no range: skipped
     ms = measurements_from_lines(lines)
     assert len(ms) == 1 and ms[0].range == 20.0 and ms[0].size_class == 2
     trk = WaveTracker(SCRIPTED)
-    snap = trk.update(0.0, [WaveMeasurement(float("nan"), 1.0, 0.0), WaveMeasurement(-3.0, 1.0, 0.0)])
+    snap = trk.update(0.0, [WaveMeasurement(float('nan'), 1.0, 0.0), WaveMeasurement(-3.0, 1.0, 0.0)])
     assert snap.tracks == [] and trk.rejected_measurements == 2
-    with pytest.raises(ValueError, match="stamp_s"):
-        trk.update(float("nan"), [])
-    with pytest.raises(ValueError, match="gate_sigmas"):
+    with pytest.raises(ValueError, match='stamp_s'):
+        trk.update(float('nan'), [])
+    with pytest.raises(ValueError, match='gate_sigmas'):
         WaveTracker(TrackerParams(gate_sigmas=-1))
-    with pytest.raises(ValueError, match="reference"):
-        WaveTracker(TrackerParams(reference="gps"))
-    with pytest.raises(ValueError, match="horizon"):
-        image_point_to_range(10.0, 300.0, CAM, "horizon")
-    with pytest.raises(ValueError, match="roll"):
-        image_point_to_range(10.0, 300.0, CAM, "imu")
+    with pytest.raises(ValueError, match='reference'):
+        WaveTracker(TrackerParams(reference='gps'))
+    with pytest.raises(ValueError, match='horizon'):
+        image_point_to_range(10.0, 300.0, CAM, 'horizon')
+    with pytest.raises(ValueError, match='roll'):
+        image_point_to_range(10.0, 300.0, CAM, 'imu')
 
 
 def test_receding_wave_has_infinite_tti_and_is_not_next():
@@ -365,6 +391,7 @@ def test_detector_and_tracker_end_to_end_on_an_approaching_crest():
     """A crest hole moving down a synthetic sea-plane disparity map as the wave approaches at the
     phase speed: lines -> tracker -> the time to impact of the true range."""
     from wave_perception.waves.lines import WaveLineDetector, WaveLineParams
+
     H, W = 360, 640
     v, u = np.mgrid[0:H, 0:W].astype(np.float64)
     base = (CAM.fx * CAM.baseline / CAM.camera_height) * (v - CAM.cy) / CAM.fy  # level camera
@@ -395,4 +422,4 @@ def test_detector_and_tracker_end_to_end_on_an_approaching_crest():
 
 def test_benchmark_returns_numbers():
     out = tracker_benchmark(n_frames=20)
-    assert out["tracker_only_ms"] > 0 and out["detector_ms"] > 0 and out["tracker_ms"] > 0
+    assert out['tracker_only_ms'] > 0 and out['detector_ms'] > 0 and out['tracker_ms'] > 0

@@ -1,6 +1,7 @@
 """wave_tracker node: between the frames of a camera slower than min_publish_rate_hz the tracks go
 out predicted, at stamps that never pass the next frame's, and stop when the frames stop (the
 node's handlers are called directly with scripted clock times; no ROS graph)."""
+
 from __future__ import annotations
 
 import numpy as np
@@ -13,8 +14,8 @@ from wave_perception.ros.messages import stamp_ns, time_from_ns
 from wave_perception.waves.tracker import PredictionSchedule
 from wave_perception.waves.wave_tracker_node import WaveTrackerNode
 
-SPEED = 5.0   # m/s, closing speed of the scripted wave
-LATENCY_NS = 30_000_000   # capture -> line array at the tracker
+SPEED = 5.0  # m/s, closing speed of the scripted wave
+LATENCY_NS = 30_000_000  # capture -> line array at the tracker
 MS = 1_000_000
 
 
@@ -28,20 +29,23 @@ def _node(**params) -> tuple[WaveTrackerNode, list]:
 def _lines(capture_ns: int) -> WaveLineArray:
     msg = WaveLineArray(header=Header(stamp=time_from_ns(capture_ns), frame_id='base_link'))
     msg.reference = 1
-    msg.lines = [WaveLine(range=30.0 - SPEED * capture_ns * 1e-9, range_std=float('nan'), bearing=0.0,
-                          crest_height=float('nan'))]
+    msg.lines = [
+        WaveLine(range=30.0 - SPEED * capture_ns * 1e-9, range_std=float('nan'), bearing=0.0, crest_height=float('nan'))
+    ]
     return msg
 
 
-def _run(node, out, camera_hz: float, t_end_s: float, jitter_ms: float = 0.0, drop=(), seed: int = 0,
-         tick_ns: int = 20 * MS):
+def _run(
+    node, out, camera_hz: float, t_end_s: float, jitter_ms: float = 0.0, drop=(), seed: int = 0, tick_ns: int = 20 * MS
+):
     """Frames at camera_hz until t_end_s (those whose index is in drop never arrive), each arriving
     LATENCY + U(0, jitter) after its capture; the node's timer every tick_ns until 1 s later.
     Returns (clock ns, message) of everything published, and the frames' (capture, arrival) ns."""
     rng = np.random.default_rng(seed)
     caps = [round(k * 1e9 / camera_hz) for k in range(int(t_end_s * camera_hz) + 1)]
-    frames = [(c, c + LATENCY_NS + round(rng.uniform(0.0, jitter_ms) * MS))
-              for k, c in enumerate(caps) if k not in drop]
+    frames = [
+        (c, c + LATENCY_NS + round(rng.uniform(0.0, jitter_ms) * MS)) for k, c in enumerate(caps) if k not in drop
+    ]
     pending = list(frames)
     sent = []
     for now in range(0, round((t_end_s + 1.0) * 1e9), tick_ns):
@@ -75,7 +79,7 @@ def _check_stream(sent, frames, interval_ns, tick_ns=20 * MS, period_ns=100 * MS
         assert arrived + offset <= t < arrived + max(offset, 3 * interval_ns // 2) + tick_ns + 1
         assert m.reference == frame.reference == 1
         conf = [tr for tr in frame.tracks if tr.confirmed]
-        if conf:   # the confirmed wave's TTI counts down in real time
+        if conf:  # the confirmed wave's TTI counts down in real time
             p = {tr.id: tr for tr in m.tracks}[conf[0].id]
             assert p.time_to_impact == pytest.approx(conf[0].time_to_impact - offset * 1e-9, rel=1e-5)
             assert p.range == pytest.approx(conf[0].range - conf[0].closing_speed * offset * 1e-9, rel=1e-5)
@@ -94,7 +98,7 @@ def test_a_4_hz_camera_gets_tracks_every_100_ms_of_stamp_time(ros, jitter_ms):
     # +100 and +200 ms after each frame from the second on (the first gives no frame interval)
     assert predicted[during].sum() == 2 * 11
     assert np.diff(stamps[during & (stamps >= frames[1][0])]).max() <= 100 * MS
-    assert sent[-1][1].tracks[0].confirmed            # the wave was confirmed on the way
+    assert sent[-1][1].tracks[0].confirmed  # the wave was confirmed on the way
     # the frames stop: predictions go on for max_prediction_s of stamps, then nothing
     after = stamps[stamps > last_capture]
     assert list(after) == [last_capture + k * 100 * MS for k in range(1, 6)]
@@ -121,7 +125,7 @@ def test_a_dropped_frame_is_bridged_once_it_is_overdue(ros):
     assert list(stamps[during & predicted]) == [900 * MS + 100 * MS, 900 * MS + 200 * MS]
     arrival_9 = dict(frames)[900 * MS]
     first = next(t for t, m in sent if m.predicted)
-    assert first >= arrival_9 + 150 * MS   # half an interval overdue, not earlier
+    assert first >= arrival_9 + 150 * MS  # half an interval overdue, not earlier
     node.destroy_node()
 
 
@@ -141,7 +145,7 @@ def test_prediction_schedule_settings():
     on = PredictionSchedule(10.0, 0.5)
     for sched in (off, on):
         sched.frame(0, 0)
-        sched.frame(250 * MS, 250 * MS)   # a 4 Hz camera
+        sched.frame(250 * MS, 250 * MS)  # a 4 Hz camera
     assert off.due(400 * MS) is None
     assert on.due(349 * MS) is None and on.due(350 * MS) == 350 * MS and on.due(351 * MS) is None
     assert on.frame_interval_ns() == 250 * MS

@@ -5,6 +5,7 @@ exactly what was recorded. Each topic keeps its type and its recorded QoS (see
 :func:`wave_perception.ros.qos.qos_from_bag`). ``/clock`` carries the bag time of the message
 being played and ticks at ``clock_rate`` while waiting, so nodes with ``use_sim_time`` follow.
 """
+
 from __future__ import annotations
 
 import sys
@@ -31,25 +32,50 @@ class BagPlayerNode(Node):
         d('bag', '', ParameterDescriptor(description='Bag to play: MCAP/sqlite3 file or rosbag2 directory'))
         d('rate', 1.0, ParameterDescriptor(description='Playback speed factor (2.0 = twice as fast)'))
         d('loop', False, ParameterDescriptor(description='Start again from the beginning when the bag ends'))
-        d('restamp_loops', False, ParameterDescriptor(
-            description='When looping, move header stamps forward each pass (soak tests of nodes that drop '
-                        'out-of-order frames)'))
+        d(
+            'restamp_loops',
+            False,
+            ParameterDescriptor(
+                description='When looping, move header stamps forward each pass (soak tests of nodes that drop '
+                'out-of-order frames)'
+            ),
+        )
         d('start', 0.0, ParameterDescriptor(description='Seconds of bag time to skip at the start'))
         d('duration', 0.0, ParameterDescriptor(description='Seconds of bag time to play (0 = to the end)'))
         d('topics', [''], ParameterDescriptor(description='Topics to play (empty = all)'))
-        d('drain_timeout', 5.0, ParameterDescriptor(
-            description='Seconds to wait, after the last message, until subscribers have acknowledged every '
-                        'message of the reliable topics (a player that exits at once can lose the last ones)'))
+        d(
+            'drain_timeout',
+            5.0,
+            ParameterDescriptor(
+                description='Seconds to wait, after the last message, until subscribers have acknowledged every '
+                'message of the reliable topics (a player that exits at once can lose the last ones)'
+            ),
+        )
         d('clock_rate', 100.0, ParameterDescriptor(description='Hz at which /clock ticks between messages'))
         d('publish_clock', True, ParameterDescriptor(description='Publish /clock with the bag time'))
-        d('wait_for_subscribers', 0.0, ParameterDescriptor(
-            description='Seconds to wait, before playing, until every topic has a subscriber (0 = do not wait)'))
-        d('wait_topics', [''], ParameterDescriptor(
-            description='Other topics that must have a subscriber before playing (e.g. outputs a recorder '
-                        'must catch)'))
-        d('reliable_depth', 0, ParameterDescriptor(
-            description='0: publish every topic with its recorded QoS; N: publish every topic reliable, keep last '
-                        '>= N (a lossless replay into nodes whose inputs are reliable, see input_reliable)'))
+        d(
+            'wait_for_subscribers',
+            0.0,
+            ParameterDescriptor(
+                description='Seconds to wait, before playing, until every topic has a subscriber (0 = do not wait)'
+            ),
+        )
+        d(
+            'wait_topics',
+            [''],
+            ParameterDescriptor(
+                description='Other topics that must have a subscriber before playing (e.g. outputs a recorder '
+                'must catch)'
+            ),
+        )
+        d(
+            'reliable_depth',
+            0,
+            ParameterDescriptor(
+                description='0: publish every topic with its recorded QoS; N: publish every topic reliable, keep last '
+                '>= N (a lossless replay into nodes whose inputs are reliable, see input_reliable)'
+            ),
+        )
         p = self.get_parameter
         bag = p('bag').value
         reliable_depth = p('reliable_depth').value
@@ -62,8 +88,9 @@ class BagPlayerNode(Node):
         wanted = [t for t in p('topics').value if t]
         unknown = [t for t in wanted if t not in topics]
         if unknown:
-            raise BagError(f'{bag}: no topic {", ".join(unknown)} in the bag '
-                           f'(it has {", ".join(topics) or "no topics"})')
+            raise BagError(
+                f'{bag}: no topic {", ".join(unknown)} in the bag (it has {", ".join(topics) or "no topics"})'
+            )
         self.topics = {name: topics[name] for name in (wanted or topics)}
         self.publishers_by_topic = {}
         for name, info in self.topics.items():
@@ -77,14 +104,21 @@ class BagPlayerNode(Node):
                 qos.depth = max(qos.depth, reliable_depth)
             self.publishers_by_topic[name] = self.create_publisher(msg_class, name, qos)
         duration = p('duration').value
-        self.playback = BagPlayback(self.reader, list(self.topics), rate=p('rate').value,
-                                    start_s=p('start').value, duration_s=duration if duration > 0 else None,
-                                    loop=p('loop').value, restamp_loops=p('restamp_loops').value)
+        self.playback = BagPlayback(
+            self.reader,
+            list(self.topics),
+            rate=p('rate').value,
+            start_s=p('start').value,
+            duration_s=duration if duration > 0 else None,
+            loop=p('loop').value,
+            restamp_loops=p('restamp_loops').value,
+        )
         self.clock_period = 1.0 / max(p('clock_rate').value, 1e-3)
         self.clock_pub = None
         if p('publish_clock').value and '/clock' not in self.topics:
             self.clock_pub = self.create_publisher(
-                Clock, '/clock', QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT))
+                Clock, '/clock', QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+            )
         self.wait_for_subscribers = p('wait_for_subscribers').value
         self.wait_topics = [t for t in p('wait_topics').value if t]
         self.drain_timeout = max(p('drain_timeout').value, 0.0)
@@ -114,7 +148,7 @@ class BagPlayerNode(Node):
                 lonely, changed = now_lonely, time.monotonic()
             elif time.monotonic() - changed > settled_s and len(lonely) < len(self.publishers_by_topic):
                 break
-        time.sleep(0.2)   # subscriptions exist; give the last matches a moment
+        time.sleep(0.2)  # subscriptions exist; give the last matches a moment
         if lonely:
             self.get_logger().info(f'playing although nobody subscribes to {", ".join(lonely)}')
 
@@ -123,8 +157,7 @@ class BagPlayerNode(Node):
         if self.wait_for_subscribers > 0:
             self._wait_for_subscribers()
         begin_ns, _ = self.playback.window_ns
-        self.get_logger().info(
-            f'playing {self.reader.path} ({len(self.topics)} topics, rate {self.playback.rate:g})')
+        self.get_logger().info(f'playing {self.reader.path} ({len(self.topics)} topics, rate {self.playback.rate:g})')
         t0 = time.monotonic()
         last_bag_ns = begin_ns
         for item in self.playback:
@@ -155,7 +188,8 @@ class BagPlayerNode(Node):
         if unacked:
             self.get_logger().warning(
                 f'subscribers had not acknowledged every message of {", ".join(unacked)} '
-                f'{self.drain_timeout:g} s after the end (drain_timeout)')
+                f'{self.drain_timeout:g} s after the end (drain_timeout)'
+            )
 
 
 def main(args: list[str] | None = None) -> int:

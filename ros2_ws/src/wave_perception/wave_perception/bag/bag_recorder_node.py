@@ -5,6 +5,7 @@ Each subscription takes a QoS compatible with all the topic's publishers (best e
 publisher is best effort) and the publishers' profiles are stored as offered_qos_profiles, as
 rosbag2 does. Bag time is the receive time on this node's clock (rosbag2's log time).
 """
+
 from __future__ import annotations
 
 import sys
@@ -32,8 +33,14 @@ class BagRecorderNode(Node):
         d('exclude', [''], ParameterDescriptor(description='Topics not to record when recording every topic'))
         d('discovery_period', 0.1, ParameterDescriptor(description='Seconds between graph polls for new topics'))
         d('max_duration', 0.0, ParameterDescriptor(description='Stop recording after this many seconds (0 = never)'))
-        d('depth', 100, ParameterDescriptor(description='Messages queued per topic while the writer is busy (a '
-                                                      'lossless replay sets its queue depth)'))
+        d(
+            'depth',
+            100,
+            ParameterDescriptor(
+                description='Messages queued per topic while the writer is busy (a '
+                'lossless replay sets its queue depth)'
+            ),
+        )
         p = self.get_parameter
         output = p('output').value
         if not output:
@@ -54,8 +61,12 @@ class BagRecorderNode(Node):
         msg_class = import_message_type(msgtype)
         self.writer.add_topic(topic, msgtype, [qos_to_bag(q) for q in offered])
         self.subscriptions_by_topic[topic] = self.create_subscription(
-            msg_class, topic, lambda data, t=topic: self._on_message(t, data),
-            subscription_qos_for(offered, depth=self.depth), raw=True)
+            msg_class,
+            topic,
+            lambda data, t=topic: self._on_message(t, data),
+            subscription_qos_for(offered, depth=self.depth),
+            raw=True,
+        )
 
     def _stop(self) -> None:
         self.get_logger().info('max_duration reached, stopping')

@@ -5,6 +5,7 @@ with metadata.yaml) and written as rosbag2 version 9 MCAP with every message def
 embedded, so ``ros2 bag``, Foxglove and the mcap readers open them. Times are integer
 nanoseconds; bag time is the recorder's receive time (rosbag2's log time).
 """
+
 from __future__ import annotations
 
 import os
@@ -46,20 +47,28 @@ class BagTopic:
     """One topic of a bag."""
 
     name: str
-    msgtype: str              # ROS 2 type name, e.g. 'sensor_msgs/msg/Image'
-    count: int                # messages in the bag
-    qos: tuple[Qos, ...]      # offered QoS profiles recorded with the topic (may be empty)
-    msgdef: str               # message definition text embedded in the bag ('' if none)
+    msgtype: str  # ROS 2 type name, e.g. 'sensor_msgs/msg/Image'
+    count: int  # messages in the bag
+    qos: tuple[Qos, ...]  # offered QoS profiles recorded with the topic (may be empty)
+    msgdef: str  # message definition text embedded in the bag ('' if none)
 
 
 _ZERO = QosTime(0, 0)
 _INFINITE = QosTime(0x7FFFFFFF, 0xFFFFFFFF)  # rmw's "infinite" duration as rosbag2 writes it
 
 
-def _qos(reliability: QosReliability, depth: int,
-         durability: QosDurability = QosDurability.VOLATILE) -> Qos:
-    return Qos(QosHistory.KEEP_LAST, depth, reliability, durability, _INFINITE, _INFINITE,
-               QosLiveliness.AUTOMATIC, _INFINITE, False)
+def _qos(reliability: QosReliability, depth: int, durability: QosDurability = QosDurability.VOLATILE) -> Qos:
+    return Qos(
+        QosHistory.KEEP_LAST,
+        depth,
+        reliability,
+        durability,
+        _INFINITE,
+        _INFINITE,
+        QosLiveliness.AUTOMATIC,
+        _INFINITE,
+        False,
+    )
 
 
 def sensor_data_qos(depth: int = 5) -> Qos:
@@ -98,12 +107,12 @@ def bag_topics(reader: Reader) -> dict[str, BagTopic]:
         qos = tuple(getattr(conn.ext, 'offered_qos_profiles', ()) or ())
         previous = topics.get(conn.topic)
         if previous is not None and previous.msgtype != conn.msgtype:
-            raise BagError(f'{reader.path}: topic {conn.topic} has two types '
-                           f'({previous.msgtype}, {conn.msgtype})')
+            raise BagError(f'{reader.path}: topic {conn.topic} has two types ({previous.msgtype}, {conn.msgtype})')
         count = conn.msgcount + (previous.count if previous else 0)
         msgdef = conn.msgdef.data if conn.msgdef else ''
-        topics[conn.topic] = BagTopic(conn.topic, conn.msgtype, count, qos or (previous.qos if previous else ()),
-                                      msgdef)
+        topics[conn.topic] = BagTopic(
+            conn.topic, conn.msgtype, count, qos or (previous.qos if previous else ()), msgdef
+        )
     return topics
 
 
@@ -147,8 +156,10 @@ def _register_from_workspace(store, msgtype: str, visiting: set[str]) -> None:
     path = _find_msg_file(msgtype)
     if path is None:
         pkg, name = _split_type(msgtype)
-        raise BagError(f'no message definition for {msgtype}: not a ROS 2 Jazzy type and no '
-                       f'share/{pkg}/msg/{name}.msg on AMENT_PREFIX_PATH')
+        raise BagError(
+            f'no message definition for {msgtype}: not a ROS 2 Jazzy type and no '
+            f'share/{pkg}/msg/{name}.msg on AMENT_PREFIX_PATH'
+        )
     visiting.add(msgtype)
     types = get_types_from_msg(path.read_text(), msgtype)
     for _, fields in types.values():
@@ -236,12 +247,13 @@ class BagPlayback:
                 payload = bytes(data)
                 if shift_ns and conn.topic in header_first:
                     payload = shift_header_stamp(payload, shift_ns)
-                yield PlaybackItem(conn.topic, stamp + shift_ns, payload,
-                                   offset_s + (stamp - begin) / 1e9 / self.rate, loop_index)
+                yield PlaybackItem(
+                    conn.topic, stamp + shift_ns, payload, offset_s + (stamp - begin) / 1e9 / self.rate, loop_index
+                )
             if not self.loop or not any_message:
                 return
             # the next pass starts one mean message gap after this one ended
-            gap_ns = round(0.05 * 1e9)   # one camera period at 20 Hz between passes
+            gap_ns = round(0.05 * 1e9)  # one camera period at 20 Hz between passes
             offset_s += max((last_ns - begin) / 1e9 / self.rate, 1e-3) + gap_ns / 1e9 / self.rate
             if self.restamp_loops:
                 shift_ns += (last_ns - begin) + gap_ns
@@ -262,7 +274,7 @@ def _header_first(msgtype: str) -> bool:
 
 def shift_header_stamp(cdr: bytes, shift_ns: int) -> bytes:
     """A little-endian CDR message whose leading header stamp is moved by ``shift_ns``."""
-    if len(cdr) < 12 or cdr[1] != 1:   # encapsulation CDR_LE
+    if len(cdr) < 12 or cdr[1] != 1:  # encapsulation CDR_LE
         return cdr
     sec = int.from_bytes(cdr[4:8], 'little', signed=True)
     nsec = int.from_bytes(cdr[8:12], 'little')
@@ -296,10 +308,10 @@ class BagWriter:
             return
         if msgtype not in self._typestore.fielddefs:
             extra = workspace_typestore([msgtype])
-            self._typestore.register({k: v for k, v in extra.fielddefs.items()
-                                      if k not in self._typestore.fielddefs})
+            self._typestore.register({k: v for k, v in extra.fielddefs.items() if k not in self._typestore.fielddefs})
         self._connections[topic] = self._writer.add_connection(
-            topic, msgtype, typestore=self._typestore, offered_qos_profiles=list(qos))
+            topic, msgtype, typestore=self._typestore, offered_qos_profiles=list(qos)
+        )
         self.counts[topic] = 0
 
     def has_topic(self, topic: str) -> bool:
@@ -329,8 +341,9 @@ class BagWriter:
         self.close()
 
 
-def compact_bag(bag: str | os.PathLike[str], chunk_bytes: int = 64 * 2**20, level: int = 9,
-                window_log: int = 25) -> tuple[int, int]:
+def compact_bag(
+    bag: str | os.PathLike[str], chunk_bytes: int = 64 * 2**20, level: int = 9, window_log: int = 25
+) -> tuple[int, int]:
     """Rewrite a rosbag2 MCAP bag's file with large zstd chunks and a long match window.
 
     rosbag2 writers close a chunk every ~1 MB, so a camera whose background does not change
@@ -371,11 +384,13 @@ def compact_bag(bag: str | os.PathLike[str], chunk_bytes: int = 64 * 2**20, leve
             for sid, schema in summary.schemas.items():
                 schema_ids[sid] = out.register_schema(schema.name, schema.encoding, schema.data)
             for cid, ch in summary.channels.items():
-                channel_ids[cid] = out.register_channel(ch.topic, ch.message_encoding,
-                                                        schema_ids.get(ch.schema_id, 0), ch.metadata)
+                channel_ids[cid] = out.register_channel(
+                    ch.topic, ch.message_encoding, schema_ids.get(ch.schema_id, 0), ch.metadata
+                )
             for _, channel, message in reader.iter_messages(log_time_order=False):
-                out.add_message(channel_ids[channel.id], message.log_time, message.data, message.publish_time,
-                                message.sequence)
+                out.add_message(
+                    channel_ids[channel.id], message.log_time, message.data, message.publish_time, message.sequence
+                )
             for record in reader.iter_metadata():
                 out.add_metadata(record.name, record.metadata)
             out.finish()

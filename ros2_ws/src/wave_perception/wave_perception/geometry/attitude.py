@@ -5,6 +5,7 @@ nose down (REP-103) unless a function says "pitch_up" (the horizon message's con
 positive = optical axis above the horizon). The camera body has x along the optical axis.
 The "up vector" of a body is world +z expressed in that body (unit, (N, 3)).
 """
+
 from __future__ import annotations
 
 import numpy as np

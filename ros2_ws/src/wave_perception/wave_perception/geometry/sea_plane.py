@@ -15,6 +15,7 @@ cancel. The dip of the visible horizon (acos(R/(R+h)), 0.045 deg at h = 2 m) is 
 the horizon module. base_link is taken aligned with the camera (no yaw offset; ranges are from
 the camera). Image coordinates: rectified left image, u right, v down, px.
 """
+
 from __future__ import annotations
 
 import math
@@ -46,24 +47,23 @@ class CameraModel:
     camera_height: float
     nominal_roll: float = 0.0
     nominal_pitch: float = 0.0
-    disparity_axis: str = "u"
+    disparity_axis: str = 'u'
 
     def __post_init__(self) -> None:
-        for name in ("fx", "fy", "cx", "cy", "baseline", "camera_height", "nominal_roll",
-                     "nominal_pitch"):
+        for name in ('fx', 'fy', 'cx', 'cy', 'baseline', 'camera_height', 'nominal_roll', 'nominal_pitch'):
             val = getattr(self, name)
             if not isinstance(val, (int, float, np.floating, np.integer)) or not math.isfinite(val):
-                raise ValueError(f"camera: {name} must be a finite number, got {val!r}")
-        for name in ("fx", "fy", "baseline", "camera_height"):
+                raise ValueError(f'camera: {name} must be a finite number, got {val!r}')
+        for name in ('fx', 'fy', 'baseline', 'camera_height'):
             if getattr(self, name) <= 0:
-                raise ValueError(f"camera: {name} must be > 0, got {getattr(self, name)}")
-        if self.disparity_axis not in ("u", "v"):
+                raise ValueError(f'camera: {name} must be > 0, got {getattr(self, name)}')
+        if self.disparity_axis not in ('u', 'v'):
             raise ValueError(f"camera: disparity_axis must be 'u' or 'v', got {self.disparity_axis!r}")
 
     @property
     def disparity_focal(self) -> float:
         """px, focal length along the disparity axis."""
-        return self.fx if self.disparity_axis == "u" else self.fy
+        return self.fx if self.disparity_axis == 'u' else self.fy
 
 
 def camera_rotation(roll: float, pitch: float) -> np.ndarray:
@@ -81,7 +81,7 @@ def camera_rotation(roll: float, pitch: float) -> np.ndarray:
 def attitude_from_horizon(slope: float, intercept: float, camera: CameraModel) -> tuple[float, float]:
     """Exact (roll, pitch) in rad of the camera whose sea horizon is v = slope*u + intercept (px)."""
     if not (math.isfinite(slope) and math.isfinite(intercept)):
-        raise ValueError(f"horizon: slope and intercept must be finite, got ({slope}, {intercept})")
+        raise ValueError(f'horizon: slope and intercept must be finite, got ({slope}, {intercept})')
     v_c = slope * camera.cx + intercept
     roll = math.atan2(-slope * camera.fx, camera.fy)
     pitch = math.atan2(v_c - camera.cy, math.hypot(slope * camera.fx, camera.fy))
@@ -91,7 +91,7 @@ def attitude_from_horizon(slope: float, intercept: float, camera: CameraModel) -
 def horizon_from_attitude(roll: float, pitch: float, camera: CameraModel) -> tuple[float, float]:
     """Exact horizon line (slope dv/du, intercept px at u = 0) of a camera with this attitude (rad)."""
     if not abs(roll) < math.pi / 2:
-        raise ValueError(f"attitude: |roll| must be < 90 deg, got {math.degrees(roll)} deg")
+        raise ValueError(f'attitude: |roll| must be < 90 deg, got {math.degrees(roll)} deg')
     nx = -math.sin(roll) * math.cos(pitch)
     ny = -math.cos(roll) * math.cos(pitch)
     nz = math.sin(pitch)
@@ -122,20 +122,23 @@ def sea_point(u, v, camera: CameraModel, roll: float, pitch: float, heave: float
     horiz = np.hypot(d[..., 0], d[..., 1])
     depression = np.arctan2(-d[..., 2], horiz)
     h = camera.camera_height + heave
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide='ignore', invalid='ignore'):
         rng = np.where(depression > 0, h / np.tan(depression), np.nan)
     bearing = np.arctan2(d[..., 1], d[..., 0])
     return rng, bearing, depression
 
 
-def project_sea_point(x, y, camera: CameraModel, roll: float, pitch: float, heave: float = 0.0,
-                      z=0.0):
+def project_sea_point(x, y, camera: CameraModel, roll: float, pitch: float, heave: float = 0.0, z=0.0):
     """Pixel (u, v) of a point (x fwd, y left, z up; m, levelled frame, origin under the camera
     on the mean water plane) seen by the camera at height camera_height + heave. NaN behind."""
-    p = np.stack(np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float),
-                                     np.asarray(z, float) - (camera.camera_height + heave)), -1)
+    p = np.stack(
+        np.broadcast_arrays(
+            np.asarray(x, float), np.asarray(y, float), np.asarray(z, float) - (camera.camera_height + heave)
+        ),
+        -1,
+    )
     o = p @ camera_rotation(roll, pitch)  # = R^T p for each row
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide='ignore', invalid='ignore'):
         zz = np.where(o[..., 2] > 0, o[..., 2], np.nan)
         return camera.cx + camera.fx * o[..., 0] / zz, camera.cy + camera.fy * o[..., 1] / zz
 
@@ -147,7 +150,7 @@ def range_from_disparity(u, v, d, camera: CameraModel, roll: float, pitch: float
     horizontal distance in the levelled frame is the range.  NaN where d <= 0 or NaN.
     """
     d = np.asarray(d, dtype=np.float64)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide='ignore', invalid='ignore'):
         z = np.where(d > 0, camera.disparity_focal * camera.baseline / d, np.nan)
     p = _level_rays(u, v, camera, roll, pitch) * z[..., None]
     return np.hypot(p[..., 0], p[..., 1]), np.arctan2(p[..., 1], p[..., 0])

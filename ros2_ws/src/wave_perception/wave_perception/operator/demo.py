@@ -6,6 +6,7 @@ summary (waves tracked, the next impact and its uncertainty, how well the horizo
 agree after a camera-IMU alignment of this very recording, the tank's sea-state tables) and
 writes ``out/demo/report.html`` with its figures.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -42,20 +43,27 @@ def _camera_imu(run_bag: Path, input_bag: Path) -> tuple[tuple[float, float, flo
     horizons = [h for h in read_topics(run_bag, ['/horizon'])['/horizon'] if h.valid]
     imu = read_topics(input_bag, ['/imu/data'])['/imu/data']
     try:
-        r = align([(h.header.stamp.sec + h.header.stamp.nanosec * 1e-9) for h in horizons],
-                  [h.roll for h in horizons], [h.pitch for h in horizons],
-                  [(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) for m in imu],
-                  [(m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w) for m in imu])
+        r = align(
+            [(h.header.stamp.sec + h.header.stamp.nanosec * 1e-9) for h in horizons],
+            [h.roll for h in horizons],
+            [h.pitch for h in horizons],
+            [(m.header.stamp.sec + m.header.stamp.nanosec * 1e-9) for m in imu],
+            [(m.orientation.x, m.orientation.y, m.orientation.z, m.orientation.w) for m in imu],
+        )
     except ValueError as exc:
         return (0.0, math.radians(8.0), 0.0), f'camera-IMU alignment not possible: {exc}'
     return (r.roll_offset, r.pitch_offset, r.time_offset), (
         f'camera-IMU alignment from {r.n_frames} frames: roll {math.degrees(r.roll_offset):+.2f} deg, '
-        f'pitch {math.degrees(r.pitch_offset):+.2f} deg, clock offset {r.time_offset * 1000:+.0f} ms')
+        f'pitch {math.degrees(r.pitch_offset):+.2f} deg, clock offset {r.time_offset * 1000:+.0f} ms'
+    )
 
 
 def demo_main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog='wave demo', description='Replay the default bags in bags/ through '
-                                     'the graph, print a summary and write out/demo/report.html.')
+    parser = argparse.ArgumentParser(
+        prog='wave demo',
+        description='Replay the default bags in bags/ through '
+        'the graph, print a summary and write out/demo/report.html.',
+    )
     parser.add_argument('--out', type=Path, help='output folder (default out/demo)')
     args = parser.parse_args(argv)
     t_start = time.monotonic()
@@ -78,8 +86,9 @@ def demo_main(argv: list[str]) -> int:
     runs = {}
     for name, (bag, rate) in bags.items():
         _say(f'replaying {bag} through {len(graph)} nodes (rate {rate:g})')
-        runs[name] = run_graph(str(bag), out_dir / f'{name}_run', graph=graph, rate=rate,
-                               log_dir=out_dir / f'{name}_logs')
+        runs[name] = run_graph(
+            str(bag), out_dir / f'{name}_run', graph=graph, rate=rate, log_dir=out_dir / f'{name}_logs'
+        )
         _say(f'{name}: recorded {sum(runs[name].counts.values())} messages')
 
     from wave_perception.operator.report import sea_figures, tank_figures, write_html
@@ -99,14 +108,20 @@ def demo_main(argv: list[str]) -> int:
     if math.isfinite(sea.tti_error_median):
         lines.append(f'  time-to-impact error against simulator truth: median {sea.tti_error_median:.2f} s')
     lines.append(f'  {cal_line}')
-    lines.append(f'  horizon vs IMU after that alignment: rms roll {sea.horizon_imu_rms_deg[0]:.2f} deg, '
-                 f'pitch {sea.horizon_imu_rms_deg[1]:.2f} deg')
-    figures = {k: (v, c) for k, v, c in (
-        ('tti', sea.figures.get('tti'), 'Time to impact of each confirmed track against the truth'),
-        ('disparity', sea.figures.get('disparity'), 'Disparity with the detected wave lines and the horizon'),
-        ('confidence', sea.figures.get('confidence'), 'Confidence with the detected wave lines and the horizon'),
-        ('attitude', sea.figures.get('attitude'), 'Horizon-derived camera roll and pitch against the IMU'))
-        if v}
+    lines.append(
+        f'  horizon vs IMU after that alignment: rms roll {sea.horizon_imu_rms_deg[0]:.2f} deg, '
+        f'pitch {sea.horizon_imu_rms_deg[1]:.2f} deg'
+    )
+    figures = {
+        k: (v, c)
+        for k, v, c in (
+            ('tti', sea.figures.get('tti'), 'Time to impact of each confirmed track against the truth'),
+            ('disparity', sea.figures.get('disparity'), 'Disparity with the detected wave lines and the horizon'),
+            ('confidence', sea.figures.get('confidence'), 'Confidence with the detected wave lines and the horizon'),
+            ('attitude', sea.figures.get('attitude'), 'Horizon-derived camera roll and pitch against the IMU'),
+        )
+        if v
+    }
 
     lines.append('')
     lines.append(f'TANK ({bags["tank"][0].name})')
@@ -124,8 +139,13 @@ def demo_main(argv: list[str]) -> int:
                 print_tables(results, unit='mm')
             lines.append(buf.getvalue().rstrip())
             for k, v in tank_figures(results, out_dir).items():
-                figures[k] = (v, {'tank_elevation': 'Tank: elevation at the markers and the probe',
-                                  'tank_spectrum': 'Tank: spectra (log axis)'}[k])
+                figures[k] = (
+                    v,
+                    {
+                        'tank_elevation': 'Tank: elevation at the markers and the probe',
+                        'tank_spectrum': 'Tank: spectra (log axis)',
+                    }[k],
+                )
     except ValueError as exc:
         lines.append(f'  no sea state: {exc}')
     summary = '\n'.join(lines)

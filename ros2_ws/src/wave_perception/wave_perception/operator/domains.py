@@ -4,6 +4,7 @@ A domain is taken by an exclusive lock on ``/tmp/wave-ros-domains/<id>.lock``, h
 process exits, so two test runs or two demos on one machine never hear each other's nodes,
 and an offline replay never mixes with a live graph in the default domain.
 """
+
 from __future__ import annotations
 
 import fcntl

@@ -9,6 +9,7 @@ drawn for people on the boat's Wi-Fi:
 * ``/foxglove/overlay``: the left image with the latest wave lines (coloured by size class)
   and the horizon drawn on.
 """
+
 from __future__ import annotations
 
 import sys
@@ -57,8 +58,9 @@ class FoxgloveBridgeNode(Node):
         self._lines: WaveLineArray | None = None
         self._horizon: HorizonLine | None = None
         self._last_draw = {'overlay': 0.0, 'disparity': 0.0}
-        self.derived = {name: self._channel(name, IMAGE_SCHEMA) for name in
-                        ('/foxglove/overlay', '/foxglove/disparity_color')}
+        self.derived = {
+            name: self._channel(name, IMAGE_SCHEMA) for name in ('/foxglove/overlay', '/foxglove/disparity_color')
+        }
         self.discovery = TopicDiscovery(self, self._add_topic, wanted, excluded)
         self.get_logger().info(f'Foxglove WebSocket on ws://{host}:{self.port}')
 
@@ -72,8 +74,13 @@ class FoxgloveBridgeNode(Node):
     def _add_topic(self, topic: str, msgtype: str, offered: list) -> None:
         msg_class = import_message_type(msgtype)
         self.channels[topic] = self._channel(topic, msgtype)
-        self.create_subscription(msg_class, topic, lambda data, t=topic: self._on_message(t, msgtype, data),
-                                 subscription_qos_for(offered, depth=5), raw=True)
+        self.create_subscription(
+            msg_class,
+            topic,
+            lambda data, t=topic: self._on_message(t, msgtype, data),
+            subscription_qos_for(offered, depth=5),
+            raw=True,
+        )
 
     def _on_message(self, topic: str, msgtype: str, data: bytes) -> None:
         self.channels[topic].log(data, log_time=time.time_ns())
@@ -102,8 +109,11 @@ class FoxgloveBridgeNode(Node):
 
     def _overlay(self, rgb: np.ndarray) -> np.ndarray:
         if self._lines is not None:
-            draw_lines(rgb, [(ln.u1, ln.v1, ln.u2, ln.v2) for ln in self._lines.lines],
-                       [ln.size_class for ln in self._lines.lines])
+            draw_lines(
+                rgb,
+                [(ln.u1, ln.v1, ln.u2, ln.v2) for ln in self._lines.lines],
+                [ln.size_class for ln in self._lines.lines],
+            )
         if self._horizon is not None and self._horizon.valid:
             draw_horizon(rgb, self._horizon.slope, self._horizon.intercept)
         return rgb

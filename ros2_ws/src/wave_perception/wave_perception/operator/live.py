@@ -16,6 +16,7 @@ process (SIGINT, SIGKILL after a grace period) and prints what was recorded. Nod
 with the runner's restart logic; a source that exits with an error (bad calibration size, unreadable
 file) stops the run with that error.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,13 +28,23 @@ import sys
 import time
 from pathlib import Path
 
-from wave_perception.operator.runner import NodeSpec, RunResult, last_log_line, restart_node, yaml_list, foxglove_spec, load_graph, print_counts, ros_args
+from wave_perception.operator.runner import (
+    NodeSpec,
+    RunResult,
+    last_log_line,
+    restart_node,
+    yaml_list,
+    foxglove_spec,
+    load_graph,
+    print_counts,
+    ros_args,
+)
 from wave_perception.ros.launch import ManagedProcess, package_executable, stop_all
 from wave_perception.stereo.source import read_calibration
 
 IMAGE_TOPICS = ('/stereo/left/image_raw', '/stereo/right/image_raw')
-SOURCE_RESTARTS = 5      # a crashed source process (not a lost device: the node reopens those itself)
-STATUS_PERIOD_S = 10.0   # s between progress lines
+SOURCE_RESTARTS = 5  # a crashed source process (not a lost device: the node reopens those itself)
+STATUS_PERIOD_S = 10.0  # s between progress lines
 
 
 def _check_device(device: str, what: str) -> str:
@@ -41,8 +52,9 @@ def _check_device(device: str, what: str) -> str:
     path = f'/dev/video{device}' if device.isdigit() else device
     if not os.path.exists(path):
         present = sorted(glob.glob('/dev/video*'))
-        raise ValueError(f'{what} {device}: {path} does not exist (cameras present: '
-                         f'{", ".join(present) if present else "none"})')
+        raise ValueError(
+            f'{what} {device}: {path} does not exist (cameras present: {", ".join(present) if present else "none"})'
+        )
     return device
 
 
@@ -54,8 +66,10 @@ def _check_file(path: str, what: str) -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(
-        prog='wave live', description='Run the wave graph on live stereo cameras or video files (instead of a '
-        'bag), optionally with the MAVLink IMU, recording and Foxglove; stops on Ctrl-C.')
+        prog='wave live',
+        description='Run the wave graph on live stereo cameras or video files (instead of a '
+        'bag), optionally with the MAVLink IMU, recording and Foxglove; stops on Ctrl-C.',
+    )
     src = ap.add_mutually_exclusive_group(required=True)
     src.add_argument('--sbs', metavar='DEVICE', help='one side-by-side V4L2 camera (e.g. a ZED: /dev/video0)')
     src.add_argument('--left', metavar='DEVICE', help='left (first, top) V4L2 camera of a pair; needs --right')
@@ -72,15 +86,23 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument('--fourcc', default='', help="V4L2 pixel format, e.g. MJPG or YUYV (default: the driver's)")
     ap.add_argument('--encoding', choices=('bgr8', 'mono8'), default='bgr8', help='published image encoding')
     ap.add_argument('--loop', action='store_true', help='video: restart at the end instead of stopping')
-    ap.add_argument('--as-fast-as-possible', action='store_true',
-                    help='video: do not pace frames at their file times')
-    ap.add_argument('--mavlink', metavar='CONN', help='also run the MAVLink IMU node on CONN '
-                    '(e.g. /dev/ttyACM0 or udpin:0.0.0.0:14550)')
+    ap.add_argument('--as-fast-as-possible', action='store_true', help='video: do not pace frames at their file times')
+    ap.add_argument(
+        '--mavlink',
+        metavar='CONN',
+        help='also run the MAVLink IMU node on CONN (e.g. /dev/ttyACM0 or udpin:0.0.0.0:14550)',
+    )
     ap.add_argument('--mavlink-baud', type=int, help='serial baud rate of --mavlink')
     ap.add_argument('--out', help='record the graph outputs (and camera_info, IMU) into this bag directory')
     ap.add_argument('--record-inputs', action='store_true', help='with --out: record the camera images too')
-    ap.add_argument('--foxglove', nargs='?', const=8765, type=int, metavar='PORT',
-                    help='serve the graph over a Foxglove WebSocket (default port 8765)')
+    ap.add_argument(
+        '--foxglove',
+        nargs='?',
+        const=8765,
+        type=int,
+        metavar='PORT',
+        help='serve the graph over a Foxglove WebSocket (default port 8765)',
+    )
     ap.add_argument('--duration', type=float, help='stop after this many seconds of input')
     ap.add_argument('--drain', type=float, default=1.0, help='seconds to wait for outputs after a video ends')
     ap.add_argument('--graph', type=Path, help='graph YAML (default: wave_perception config/graph.yaml)')
@@ -104,37 +126,48 @@ def source_parameters(args: argparse.Namespace) -> dict[str, object]:
     if args.sbs:
         params: dict[str, object] = {'mode': 'v4l2_sbs', 'left': _check_device(args.sbs, '--sbs')}
     elif args.left:
-        params = {'mode': 'v4l2_pair', 'left': _check_device(args.left, '--left'),
-                  'right': _check_device(args.right, '--right')}
+        params = {
+            'mode': 'v4l2_pair',
+            'left': _check_device(args.left, '--left'),
+            'right': _check_device(args.right, '--right'),
+        }
     elif args.video:
-        params = {'mode': 'video_pair' if args.video_right else 'video_sbs',
-                  'left': os.path.abspath(_check_file(args.video, '--video'))}
+        params = {
+            'mode': 'video_pair' if args.video_right else 'video_sbs',
+            'left': os.path.abspath(_check_file(args.video, '--video')),
+        }
         if args.video_right:
             params['right'] = os.path.abspath(_check_file(args.video_right, '--video-right'))
     else:
         params = {'mode': 'test_pattern'}
-    params.update(width=int(args.width), height=int(args.height), fps=float(args.fps), encoding=args.encoding,
-                  loop=bool(args.loop), realtime=not args.as_fast_as_possible)
+    params.update(
+        width=int(args.width),
+        height=int(args.height),
+        fps=float(args.fps),
+        encoding=args.encoding,
+        loop=bool(args.loop),
+        realtime=not args.as_fast_as_possible,
+    )
     if args.fourcc:
         params['fourcc'] = args.fourcc
     cal = {'left': args.left_calibration, 'right': args.right_calibration}
     if args.calibration:
         if not os.path.isdir(args.calibration):
-            raise ValueError(f'--calibration {args.calibration}: not a folder (it should hold left.yaml and '
-                             f'right.yaml)')
+            raise ValueError(
+                f'--calibration {args.calibration}: not a folder (it should hold left.yaml and right.yaml)'
+            )
         for side in cal:
             cal[side] = cal[side] or os.path.join(args.calibration, f'{side}.yaml')
     for side, path in cal.items():
         if path:
-            read_calibration(path, side)   # missing or malformed: stop before anything starts
+            read_calibration(path, side)  # missing or malformed: stop before anything starts
             params[f'{side}_calibration'] = os.path.abspath(path)
     return params
 
 
 def source_argv(params: dict[str, object]) -> list[str]:
     """Command line of the stereo_source node (its console script if installed, else ``python -m``)."""
-    spec = NodeSpec(name='stereo_source', package='wave_perception', executable='stereo_source',
-                    parameters=params)
+    spec = NodeSpec(name='stereo_source', package='wave_perception', executable='stereo_source', parameters=params)
     try:
         head = [str(package_executable(spec.package, spec.executable))]
     except ValueError:
@@ -147,8 +180,13 @@ def mavlink_spec(connection: str, baud: int | None = None) -> NodeSpec:
     parameters: dict[str, object] = {'connection': connection}
     if baud:
         parameters['baud'] = int(baud)
-    return NodeSpec(name='mavlink_imu', package='horizon_imu', executable='mavlink_imu', parameters=parameters,
-                    outputs=['/imu/data'])
+    return NodeSpec(
+        name='mavlink_imu',
+        package='horizon_imu',
+        executable='mavlink_imu',
+        parameters=parameters,
+        outputs=['/imu/data'],
+    )
 
 
 def _bag_counts(output: Path) -> dict[str, int]:
@@ -165,27 +203,54 @@ def _bag_counts(output: Path) -> dict[str, int]:
     return counts
 
 
-def run_live(source_params: dict[str, object], *, graph: list[NodeSpec], output: Path | None, log_dir: Path,
-             record_inputs: bool = False, duration_s: float | None = None, drain_s: float = 1.0,
-             settle_s: float = 1.5, wait_s: float = 15.0, restart_limit: int = 3,
-             progress: bool = True) -> RunResult:
+def run_live(
+    source_params: dict[str, object],
+    *,
+    graph: list[NodeSpec],
+    output: Path | None,
+    log_dir: Path,
+    record_inputs: bool = False,
+    duration_s: float | None = None,
+    drain_s: float = 1.0,
+    settle_s: float = 1.5,
+    wait_s: float = 15.0,
+    restart_limit: int = 3,
+    progress: bool = True,
+) -> RunResult:
     """Start ``graph`` and the stereo source (and the recorder into ``output``); blocking until the end."""
     log_dir.mkdir(parents=True, exist_ok=True)
-    nodes = [ManagedProcess(spec.name, [str(package_executable(spec.package, spec.executable)), *ros_args(spec)],
-                            restart_limit=restart_limit, log_dir=log_dir) for spec in graph]
+    nodes = [
+        ManagedProcess(
+            spec.name,
+            [str(package_executable(spec.package, spec.executable)), *ros_args(spec)],
+            restart_limit=restart_limit,
+            log_dir=log_dir,
+        )
+        for spec in graph
+    ]
     recorder = None
     if output is not None:
         exclude = ['/clock'] + ([] if record_inputs else list(IMAGE_TOPICS))
-        recorder = ManagedProcess('bag_recorder', [
-            sys.executable, '-m', 'wave_perception.bag.bag_recorder_node', '--ros-args',
-            '-p', f'output:={output}', '-p', f'exclude:={yaml_list(exclude)}'], log_dir=log_dir)
+        recorder = ManagedProcess(
+            'bag_recorder',
+            [
+                sys.executable,
+                '-m',
+                'wave_perception.bag.bag_recorder_node',
+                '--ros-args',
+                '-p',
+                f'output:={output}',
+                '-p',
+                f'exclude:={yaml_list(exclude)}',
+            ],
+            log_dir=log_dir,
+        )
     if recorder is not None:
         # like the bag player: the first frames wait until the recorder listens to every node's outputs
         # (it subscribes to a topic only once its node publishes it, so the nodes are up too)
         outputs = sorted({t for spec in graph for t in spec.outputs})
         source_params = {**source_params, 'wait_for_subscribers': float(wait_s), 'wait_topics': outputs or ['']}
-    source = ManagedProcess('stereo_source', source_argv(source_params), restart_limit=SOURCE_RESTARTS,
-                            log_dir=log_dir)
+    source = ManagedProcess('stereo_source', source_argv(source_params), restart_limit=SOURCE_RESTARTS, log_dir=log_dir)
     everything = [*nodes, *([recorder] if recorder else []), source]
     source_log = log_dir / 'stereo_source.log'
 
@@ -215,7 +280,7 @@ def run_live(source_params: dict[str, object], *, graph: list[NodeSpec], output:
                 break
             code = source.poll()
             if code == 0:
-                source_code = 0   # the video ended: let the graph finish its last frames
+                source_code = 0  # the video ended: let the graph finish its last frames
                 drain_end = time.monotonic() + drain_s
                 while time.monotonic() < drain_end and not stopping['flag']:
                     time.sleep(0.05)
@@ -270,15 +335,28 @@ def main(argv: list[str]) -> int:
         graph.append(mavlink_spec(args.mavlink, args.mavlink_baud))
     if args.foxglove is not None:
         graph.append(foxglove_spec(args.foxglove))
-        print(f'wave live: Foxglove WebSocket on port {args.foxglove} (open ws://<this host>:{args.foxglove})',
-              file=sys.stderr)
+        print(
+            f'wave live: Foxglove WebSocket on port {args.foxglove} (open ws://<this host>:{args.foxglove})',
+            file=sys.stderr,
+        )
     if 'left_calibration' not in params or 'right_calibration' not in params:
-        print('wave live: warning: no calibration for both cameras (--calibration DIR): the stereo and wave '
-              'nodes will drop every frame as uncalibrated', file=sys.stderr)
+        print(
+            'wave live: warning: no calibration for both cameras (--calibration DIR): the stereo and wave '
+            'nodes will drop every frame as uncalibrated',
+            file=sys.stderr,
+        )
     log_dir = default_log_dir(output)
     print(f'wave live: {params["mode"]}; node logs in {log_dir}; Ctrl-C to stop', file=sys.stderr)
-    result = run_live(params, graph=graph, output=output, log_dir=log_dir, record_inputs=args.record_inputs,
-                      duration_s=args.duration, drain_s=args.drain, settle_s=args.settle)
+    result = run_live(
+        params,
+        graph=graph,
+        output=output,
+        log_dir=log_dir,
+        record_inputs=args.record_inputs,
+        duration_s=args.duration,
+        drain_s=args.drain,
+        settle_s=args.settle,
+    )
     if output is not None:
         print_counts(result)
     else:

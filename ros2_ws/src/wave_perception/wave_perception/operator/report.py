@@ -1,6 +1,7 @@
 """The demo's report: read a run's bags, compute the summary numbers, draw the figures (PNG)
 and write ``report.html``. Plain module (matplotlib with the Agg backend, no rclpy graph).
 """
+
 from __future__ import annotations
 
 import html
@@ -14,7 +15,6 @@ from rclpy.serialization import deserialize_message
 from wave_perception.bag.bagio import bag_topics, open_bag
 from wave_perception.ros.messages import import_message_type
 from wave_perception.ros.messages import stamp_ns
-
 
 
 def read_topics(bag: Path, topics: list[str]) -> dict[str, list]:
@@ -36,9 +36,9 @@ class SeaSummary:
 
     n_frames: int = 0
     n_tracks_confirmed: int = 0
-    next_impact: tuple[int, float, float] | None = None    # (id, TTI s, std s) at the last frame
-    tti_error_median: float = math.nan                      # s, confirmed tracks vs truth waves
-    horizon_imu_rms_deg: tuple[float, float] = (math.nan, math.nan)   # roll, pitch
+    next_impact: tuple[int, float, float] | None = None  # (id, TTI s, std s) at the last frame
+    tti_error_median: float = math.nan  # s, confirmed tracks vs truth waves
+    horizon_imu_rms_deg: tuple[float, float] = (math.nan, math.nan)  # roll, pitch
     figures: dict[str, str] = field(default_factory=dict)
 
 
@@ -81,16 +81,17 @@ def sea_figures(run_bag: Path, input_bag: Path, out_dir: Path, camera_imu: tuple
     from wave_perception.operator.viz import colourise, draw_horizon, draw_lines
 
     s = SeaSummary()
-    run = read_topics(run_bag, ['/waves/tracks', '/waves/lines', '/horizon', '/stereo/disparity',
-                                '/stereo/confidence', '/truth/waves'])
+    run = read_topics(
+        run_bag,
+        ['/waves/tracks', '/waves/lines', '/horizon', '/stereo/disparity', '/stereo/confidence', '/truth/waves'],
+    )
     imu = read_topics(input_bag, ['/imu/data'])['/imu/data']
     truths = run['/truth/waves']
-    tracks = [m for m in run['/waves/tracks'] if not m.predicted]   # one message per frame
+    tracks = [m for m in run['/waves/tracks'] if not m.predicted]  # one message per frame
     s.n_frames = len(run['/stereo/disparity'])
     s.n_tracks_confirmed = len({t.id for m in tracks for t in m.tracks if t.confirmed})
     if tracks and tracks[-1].has_next_impact:
-        s.next_impact = (tracks[-1].next_impact_id, tracks[-1].next_time_to_impact,
-                         tracks[-1].next_time_to_impact_std)
+        s.next_impact = (tracks[-1].next_impact_id, tracks[-1].next_time_to_impact, tracks[-1].next_time_to_impact_std)
 
     # 1. time to impact of each track against the truth
     by_track, by_truth, errors = _tti_pairs(tracks, truths)
@@ -116,8 +117,11 @@ def sea_figures(run_bag: Path, input_bag: Path, out_dir: Path, camera_imu: tuple
     if run['/stereo/disparity']:
         lines = {stamp_ns(m.header.stamp): m for m in run['/waves/lines']}
         horizons = {stamp_ns(m.header.stamp): m for m in run['/horizon']}
-        with_lines = [d for d in run['/stereo/disparity'] if lines.get(stamp_ns(d.header.stamp)) is not None
-                      and lines[stamp_ns(d.header.stamp)].lines]
+        with_lines = [
+            d
+            for d in run['/stereo/disparity']
+            if lines.get(stamp_ns(d.header.stamp)) is not None and lines[stamp_ns(d.header.stamp)].lines
+        ]
         dmsg = (with_lines or run['/stereo/disparity'])[len(with_lines or run['/stereo/disparity']) // 2]
         stamp = stamp_ns(dmsg.header.stamp)
         disp = image_to_array(dmsg.image)
@@ -135,8 +139,10 @@ def sea_figures(run_bag: Path, input_bag: Path, out_dir: Path, camera_imu: tuple
             ax.imshow(rgb)
             ax.set_axis_off()
             n = len(lines[stamp].lines) if stamp in lines else 0
-            ax.set_title(f'{name} at t = {(stamp - stamp_ns(run["/stereo/disparity"][0].header.stamp)) / 1e9:.1f} s: '
-                         f'{n} wave lines (by size class), horizon in magenta')
+            ax.set_title(
+                f'{name} at t = {(stamp - stamp_ns(run["/stereo/disparity"][0].header.stamp)) / 1e9:.1f} s: '
+                f'{n} wave lines (by size class), horizon in magenta'
+            )
             s.figures[name] = _save(fig, out_dir / f'{name}.png')
 
     # 3. horizon-derived roll / pitch against the IMU's
@@ -155,7 +161,7 @@ def sea_figures(run_bag: Path, input_bag: Path, out_dir: Path, camera_imu: tuple
             a = np.degrees(np.array(rows))
             a[:, 0] = np.radians(a[:, 0])
             d_roll, d_pitch = a[:, 1] - a[:, 3], a[:, 2] - a[:, 4]
-            s.horizon_imu_rms_deg = (float(np.sqrt(np.mean(d_roll ** 2))), float(np.sqrt(np.mean(d_pitch ** 2))))
+            s.horizon_imu_rms_deg = (float(np.sqrt(np.mean(d_roll**2))), float(np.sqrt(np.mean(d_pitch**2))))
             fig, axes = plt.subplots(2, 1, figsize=(8, 5), sharex=True)
             for ax, col, name in ((axes[0], 1, 'roll'), (axes[1], 2, 'pitch (up +)')):
                 ax.plot(a[:, 0], a[:, col], '.-', label='horizon')
@@ -164,8 +170,10 @@ def sea_figures(run_bag: Path, input_bag: Path, out_dir: Path, camera_imu: tuple
                 ax.grid(alpha=0.3)
             axes[0].legend(fontsize=8)
             axes[1].set_xlabel('time [s]')
-            axes[0].set_title(f'Horizon vs IMU attitude: rms difference roll {s.horizon_imu_rms_deg[0]:.2f} deg, '
-                              f'pitch {s.horizon_imu_rms_deg[1]:.2f} deg')
+            axes[0].set_title(
+                f'Horizon vs IMU attitude: rms difference roll {s.horizon_imu_rms_deg[0]:.2f} deg, '
+                f'pitch {s.horizon_imu_rms_deg[1]:.2f} deg'
+            )
             s.figures['attitude'] = _save(fig, out_dir / 'attitude.png')
     return s
 
@@ -180,8 +188,9 @@ def tank_figures(results: dict, out_dir: Path) -> dict[str, str]:
     figures = {}
     fig, ax = plt.subplots(figsize=(8, 4))
     for name, r in results.items():
-        ax.plot(r.t, r.eta * 1000, lw=1.5 if name == 'probe' else 0.8, label=name,
-                color='k' if name == 'probe' else None)
+        ax.plot(
+            r.t, r.eta * 1000, lw=1.5 if name == 'probe' else 0.8, label=name, color='k' if name == 'probe' else None
+        )
     ax.set_xlabel('time [s]')
     ax.set_ylabel('elevation [mm]')
     ax.set_title('Tank: surface elevation at the floating markers and at the probe')
@@ -191,8 +200,13 @@ def tank_figures(results: dict, out_dir: Path) -> dict[str, str]:
     fig, ax = plt.subplots(figsize=(8, 4))
     for name, r in results.items():
         ok = r.freq > 0
-        ax.semilogy(r.freq[ok], np.maximum(r.psd[ok], 1e-12), lw=1.5 if name == 'probe' else 0.8, label=name,
-                    color='k' if name == 'probe' else None)
+        ax.semilogy(
+            r.freq[ok],
+            np.maximum(r.psd[ok], 1e-12),
+            lw=1.5 if name == 'probe' else 0.8,
+            label=name,
+            color='k' if name == 'probe' else None,
+        )
     ax.set_xlabel('frequency [Hz]')
     ax.set_ylabel('spectral density [m^2/Hz]')
     ax.set_title('Tank: Welch spectra')
@@ -220,12 +234,17 @@ def _save(fig, path: Path) -> str:
 
 def write_html(path: Path, summary_text: str, figures: dict[str, tuple[str, str]]) -> None:
     """report.html: the summary and every figure (name -> (file, caption))."""
-    parts = ['<!doctype html><html><head><meta charset="utf-8"><title>Wave sensing demo</title>',
-             '<style>body{font-family:sans-serif;max-width:60em;margin:auto}img{max-width:100%}'
-             'pre{background:#f4f4f4;padding:1em;overflow:auto}</style></head><body>',
-             '<h1>Wave sensing demo</h1>', f'<pre>{html.escape(summary_text)}</pre>']
+    parts = [
+        '<!doctype html><html><head><meta charset="utf-8"><title>Wave sensing demo</title>',
+        '<style>body{font-family:sans-serif;max-width:60em;margin:auto}img{max-width:100%}'
+        'pre{background:#f4f4f4;padding:1em;overflow:auto}</style></head><body>',
+        '<h1>Wave sensing demo</h1>',
+        f'<pre>{html.escape(summary_text)}</pre>',
+    ]
     for _, (file, caption) in figures.items():
-        parts.append(f'<figure><img src="{html.escape(file)}" alt="{html.escape(caption)}">'
-                     f'<figcaption>{html.escape(caption)}</figcaption></figure>')
+        parts.append(
+            f'<figure><img src="{html.escape(file)}" alt="{html.escape(caption)}">'
+            f'<figcaption>{html.escape(caption)}</figcaption></figure>'
+        )
     parts.append('</body></html>')
     path.write_text('\n'.join(parts))

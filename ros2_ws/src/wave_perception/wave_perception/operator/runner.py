@@ -12,6 +12,7 @@ prints what was recorded. A node that dies is
 restarted up to ``restart_limit`` times, with a log line each time. Children die with the
 runner (PR_SET_PDEATHSIG), so no process is left behind.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -40,8 +41,14 @@ REPLAY_HORIZON_WAIT_S = 5.0
 #: the graph's nodes and the recorder together below this many cores: idle (timers and discovery only)
 IDLE_CORES = 0.1
 #: simulator truth recorded with the outputs of a run (the truth images are left in the input bag)
-SMALL_TRUTH_TOPICS = ('/truth/waves', '/truth/horizon', '/truth/attitude', '/truth/camera_imu', '/truth/markers',
-                      '/truth/probe')
+SMALL_TRUTH_TOPICS = (
+    '/truth/waves',
+    '/truth/horizon',
+    '/truth/attitude',
+    '/truth/camera_imu',
+    '/truth/markers',
+    '/truth/probe',
+)
 
 
 @dataclass
@@ -51,10 +58,10 @@ class NodeSpec:
     name: str
     package: str
     executable: str
-    params_files: list[str] = field(default_factory=list)   # relative to the package's share dir
+    params_files: list[str] = field(default_factory=list)  # relative to the package's share dir
     parameters: dict[str, object] = field(default_factory=dict)
     remappings: dict[str, str] = field(default_factory=dict)
-    outputs: list[str] = field(default_factory=list)         # topics it publishes (for recording)
+    outputs: list[str] = field(default_factory=list)  # topics it publishes (for recording)
 
 
 def load_graph(path: Path | None = None) -> list[NodeSpec]:
@@ -98,17 +105,33 @@ class RunResult:
 
 def foxglove_spec(port: int, host: str = '0.0.0.0') -> NodeSpec:
     """The Foxglove bridge as one more node of the graph."""
-    return NodeSpec(name='foxglove_bridge', package='wave_perception', executable='foxglove_bridge',
-                    parameters={'port': int(port), 'host': host})
+    return NodeSpec(
+        name='foxglove_bridge',
+        package='wave_perception',
+        executable='foxglove_bridge',
+        parameters={'port': int(port), 'host': host},
+    )
 
 
-def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.0,
-              record_inputs: bool = False, drain_s: float = 1.0, restart_limit: int = 3,
-              settle_s: float = 1.0, log_dir: Path | None = None, progress: bool = True,
-              node_parameters: dict[str, object] | None = None, loop_for_s: float | None = None,
-              keep_inputs: Sequence[str] = (), monitor=None,
-              input_queue_depth: int | None = REPLAY_INPUT_QUEUE_DEPTH,
-              drain_max_s: float = 60.0) -> RunResult:
+def run_graph(
+    bag: str,
+    output: Path,
+    *,
+    graph: list[NodeSpec],
+    rate: float = 1.0,
+    record_inputs: bool = False,
+    drain_s: float = 1.0,
+    restart_limit: int = 3,
+    settle_s: float = 1.0,
+    log_dir: Path | None = None,
+    progress: bool = True,
+    node_parameters: dict[str, object] | None = None,
+    loop_for_s: float | None = None,
+    keep_inputs: Sequence[str] = (),
+    monitor=None,
+    input_queue_depth: int | None = REPLAY_INPUT_QUEUE_DEPTH,
+    drain_max_s: float = 60.0,
+) -> RunResult:
     """Start ``graph``, replay ``bag`` into it, record the outputs into ``output``; blocking.
 
     loop_for_s: replay the bag in a loop for this long (a soak run) instead of once.
@@ -137,24 +160,60 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
         frames = max((t.count for t in topics_info.values() if t.msgtype == 'sensor_msgs/msg/Image'), default=0)
         input_queue_depth = max(int(input_queue_depth), min(frames, REPLAY_INPUT_QUEUE_MAX))
         node_parameters = {**replay_parameters(graph, int(input_queue_depth)), **(node_parameters or {})}
-    nodes = [ManagedProcess(spec.name, [str(package_executable(spec.package, spec.executable)),
-                                        *ros_args(spec, node_parameters)],
-                            restart_limit=restart_limit, log_dir=log_dir) for spec in graph]
+    nodes = [
+        ManagedProcess(
+            spec.name,
+            [str(package_executable(spec.package, spec.executable)), *ros_args(spec, node_parameters)],
+            restart_limit=restart_limit,
+            log_dir=log_dir,
+        )
+        for spec in graph
+    ]
     # the graph's outputs, plus the small truth topics an evaluation compares them with
-    exclude = [] if record_inputs else sorted(t for t in input_topics
-                                              if t not in SMALL_TRUTH_TOPICS and t not in keep_inputs)
-    recorder = ManagedProcess('bag_recorder', [
-        python, '-m', 'wave_perception.bag.bag_recorder_node', '--ros-args',
-        '-p', f'output:={output}', '-p', f'exclude:={yaml_list(exclude + ["/clock"])}',
-        '-p', f'depth:={max(100, int(input_queue_depth or 0))}'], log_dir=log_dir)
+    exclude = (
+        [] if record_inputs else sorted(t for t in input_topics if t not in SMALL_TRUTH_TOPICS and t not in keep_inputs)
+    )
+    recorder = ManagedProcess(
+        'bag_recorder',
+        [
+            python,
+            '-m',
+            'wave_perception.bag.bag_recorder_node',
+            '--ros-args',
+            '-p',
+            f'output:={output}',
+            '-p',
+            f'exclude:={yaml_list(exclude + ["/clock"])}',
+            '-p',
+            f'depth:={max(100, int(input_queue_depth or 0))}',
+        ],
+        log_dir=log_dir,
+    )
     outputs = sorted({t for spec in graph for t in spec.outputs})
-    player = ManagedProcess('bag_player', [
-        python, '-m', 'wave_perception.bag.bag_player_node', '--ros-args', '-p', f'bag:={bag}',
-        '-p', f'rate:={float(rate)}', '-p', 'wait_for_subscribers:=10.0',
-        '-p', f'loop:={"true" if loop_for_s else "false"}',
-        '-p', f'restamp_loops:={"true" if loop_for_s else "false"}',
-        '-p', f'wait_topics:={yaml_list(outputs)}',
-        '-p', f'reliable_depth:={int(input_queue_depth) if lossless else 0}'], log_dir=log_dir)
+    player = ManagedProcess(
+        'bag_player',
+        [
+            python,
+            '-m',
+            'wave_perception.bag.bag_player_node',
+            '--ros-args',
+            '-p',
+            f'bag:={bag}',
+            '-p',
+            f'rate:={float(rate)}',
+            '-p',
+            'wait_for_subscribers:=10.0',
+            '-p',
+            f'loop:={"true" if loop_for_s else "false"}',
+            '-p',
+            f'restamp_loops:={"true" if loop_for_s else "false"}',
+            '-p',
+            f'wait_topics:={yaml_list(outputs)}',
+            '-p',
+            f'reliable_depth:={int(input_queue_depth) if lossless else 0}',
+        ],
+        log_dir=log_dir,
+    )
     everything = [*nodes, recorder, player]
 
     stopping = {'flag': False}
@@ -201,7 +260,7 @@ def run_graph(bag: str, output: Path, *, graph: list[NodeSpec], rate: float = 1.
         for s, handler in previous.items():
             signal.signal(s, handler)
     if stopping['flag']:
-        raise KeyboardInterrupt   # Ctrl-C: everything is down; the caller stops too
+        raise KeyboardInterrupt  # Ctrl-C: everything is down; the caller stops too
     if player_code not in (0, None):
         raise ValueError(f'the player failed: {last_log_line(log_dir / "bag_player.log")}')
     counts: dict[str, int] = {}
@@ -220,8 +279,12 @@ def replay_parameters(graph: Sequence[NodeSpec], depth: int) -> dict[str, object
     one ignore it): reliable inputs ``depth`` deep, frames that wait for their horizon as long as
     a backlog may hold it back, and no tracks predicted between frames (the wall clock of a
     replay that works through a backlog says nothing of the time between two frames)."""
-    params = {INPUT_QUEUE_DEPTH: int(depth), INPUT_RELIABLE: True, 'horizon_wait': REPLAY_HORIZON_WAIT_S,
-              'expect_horizon': any('/horizon' in spec.outputs for spec in graph)}
+    params = {
+        INPUT_QUEUE_DEPTH: int(depth),
+        INPUT_RELIABLE: True,
+        'horizon_wait': REPLAY_HORIZON_WAIT_S,
+        'expect_horizon': any('/horizon' in spec.outputs for spec in graph),
+    }
     if any(spec.executable == 'wave_tracker' for spec in graph):
         params['min_publish_rate_hz'] = 0.0
     return params
@@ -239,11 +302,11 @@ def busy_seconds(pid: int) -> float:
         try:
             run_ns, wait_ns = (int(x) for x in (task / 'schedstat').read_text().split()[:2])
         except (OSError, ValueError):
-            continue   # a thread that just ended
+            continue  # a thread that just ended
         total_ns += run_ns + wait_ns
         read += 1
     if not read and Path(f'/proc/{pid}').exists():
-        return cpu_seconds(pid)   # a kernel without schedstats: CPU time alone
+        return cpu_seconds(pid)  # a kernel without schedstats: CPU time alone
     return total_ns / 1e9
 
 
@@ -256,8 +319,14 @@ def cpu_seconds(pid: int) -> float:
         return 0.0
 
 
-def drain_until_idle(nodes: Sequence[ManagedProcess], min_s: float, max_s: float, stopping: dict,
-                     window_s: float = 0.5, idle_cores: float = IDLE_CORES) -> float:
+def drain_until_idle(
+    nodes: Sequence[ManagedProcess],
+    min_s: float,
+    max_s: float,
+    stopping: dict,
+    window_s: float = 0.5,
+    idle_cores: float = IDLE_CORES,
+) -> float:
     """Wait at least ``min_s``, then until the nodes together run (or wait to run) less than
     ``idle_cores`` of a core over ``window_s`` (no backlog left), at most ``max_s``; returns the
     time waited, s."""
@@ -285,13 +354,18 @@ def restart_node(proc: ManagedProcess) -> None:
     code = proc.poll()
     if proc.restarts >= proc.restart_limit:
         if not getattr(proc, '_given_up', False):
-            print(f'wave run: node {proc.name} exited with {code}; restart limit '
-                  f'{proc.restart_limit} reached, leaving it down', file=sys.stderr)
+            print(
+                f'wave run: node {proc.name} exited with {code}; restart limit '
+                f'{proc.restart_limit} reached, leaving it down',
+                file=sys.stderr,
+            )
             proc._given_up = True  # type: ignore[attr-defined]
         return
     proc.restarts += 1
-    print(f'wave run: node {proc.name} exited with {code}; restarting '
-          f'({proc.restarts}/{proc.restart_limit})', file=sys.stderr)
+    print(
+        f'wave run: node {proc.name} exited with {code}; restarting ({proc.restarts}/{proc.restart_limit})',
+        file=sys.stderr,
+    )
     proc.start()
 
 
@@ -323,21 +397,36 @@ def print_counts(result: RunResult) -> None:
 
 
 def run_main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog='wave run', description='Start the graph, replay a bag into it and '
-                                     'record what the graph publishes; stops when the bag ends.')
+    parser = argparse.ArgumentParser(
+        prog='wave run',
+        description='Start the graph, replay a bag into it and '
+        'record what the graph publishes; stops when the bag ends.',
+    )
     parser.add_argument('--bag', required=True, help='input bag (MCAP/sqlite3 file or rosbag2 directory)')
     parser.add_argument('--out', help='output bag directory (default out/run/<bag>_<time>)')
     parser.add_argument('--rate', type=float, default=1.0, help='playback speed factor')
     parser.add_argument('--graph', type=Path, help='graph YAML (default: wave_perception config/graph.yaml)')
     parser.add_argument('--record-inputs', action='store_true', help='record the replayed input topics too')
-    parser.add_argument('--drain', type=float, default=1.0,
-                        help='seconds to wait at least after the bag, before waiting until the nodes are idle '
-                             '(at most 60 s)')
-    parser.add_argument('--realtime', action='store_true',
-                        help='keep the nodes\' live input queues: a node that falls behind drops frames, as on '
-                             'the boat (default: deep queues, no frame lost on a slow machine)')
-    parser.add_argument('--foxglove', nargs='?', const=8765, type=int, metavar='PORT',
-                        help='also serve the graph live over a Foxglove WebSocket (default port 8765)')
+    parser.add_argument(
+        '--drain',
+        type=float,
+        default=1.0,
+        help='seconds to wait at least after the bag, before waiting until the nodes are idle (at most 60 s)',
+    )
+    parser.add_argument(
+        '--realtime',
+        action='store_true',
+        help="keep the nodes' live input queues: a node that falls behind drops frames, as on "
+        'the boat (default: deep queues, no frame lost on a slow machine)',
+    )
+    parser.add_argument(
+        '--foxglove',
+        nargs='?',
+        const=8765,
+        type=int,
+        metavar='PORT',
+        help='also serve the graph live over a Foxglove WebSocket (default port 8765)',
+    )
     args = parser.parse_args(argv)
     if not args.rate > 0:
         raise ValueError(f'--rate must be > 0, got {args.rate}')
@@ -347,10 +436,18 @@ def run_main(argv: list[str]) -> int:
     graph = load_graph(args.graph)
     if args.foxglove is not None:
         graph.append(foxglove_spec(args.foxglove))
-        print(f'wave run: Foxglove WebSocket on port {args.foxglove} (open ws://<this host>:{args.foxglove})',
-              file=sys.stderr)
-    result = run_graph(args.bag, output, graph=graph, rate=args.rate,
-                       record_inputs=args.record_inputs, drain_s=args.drain,
-                       input_queue_depth=None if args.realtime else REPLAY_INPUT_QUEUE_DEPTH)
+        print(
+            f'wave run: Foxglove WebSocket on port {args.foxglove} (open ws://<this host>:{args.foxglove})',
+            file=sys.stderr,
+        )
+    result = run_graph(
+        args.bag,
+        output,
+        graph=graph,
+        rate=args.rate,
+        record_inputs=args.record_inputs,
+        drain_s=args.drain,
+        input_queue_depth=None if args.realtime else REPLAY_INPUT_QUEUE_DEPTH,
+    )
     print_counts(result)
     return 0

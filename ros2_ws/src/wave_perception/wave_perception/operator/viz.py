@@ -3,6 +3,7 @@
 Plain numpy/OpenCV (no rclpy); used by the Foxglove bridge and the demo report. Images are
 RGB uint8, HxWx3; line endpoints and the horizon are in pixels of that image (u right, v down).
 """
+
 from __future__ import annotations
 
 from collections.abc import Iterable, Sequence
@@ -11,12 +12,13 @@ import cv2
 import numpy as np
 
 #: colours (RGB) of the overlays
-LINE_COLOURS = {0: (255, 255, 0), 1: (0, 255, 0), 2: (255, 165, 0), 3: (255, 0, 0)}   # by size class
+LINE_COLOURS = {0: (255, 255, 0), 1: (0, 255, 0), 2: (255, 165, 0), 3: (255, 0, 0)}  # by size class
 HORIZON_COLOUR = (255, 0, 255)
 
 
-def colourise(values: np.ndarray, low: float, high: float, valid: np.ndarray | None = None,
-              colormap: int = cv2.COLORMAP_TURBO) -> np.ndarray:
+def colourise(
+    values: np.ndarray, low: float, high: float, valid: np.ndarray | None = None, colormap: int = cv2.COLORMAP_TURBO
+) -> np.ndarray:
     """RGB picture of a float map scaled from [low, high]; invalid (or NaN) pixels black."""
     v = np.asarray(values, dtype=np.float32)
     ok = np.isfinite(v) if valid is None else (valid & np.isfinite(v))
@@ -35,14 +37,16 @@ def to_rgb(image: np.ndarray) -> np.ndarray:
     return cv2.cvtColor(img, cv2.COLOR_GRAY2RGB) if img.ndim == 2 else img.copy()
 
 
-def draw_lines(image: np.ndarray, lines: Iterable[Sequence[float]], size_classes: Iterable[int] | None = None,
-               thickness: int = 2) -> np.ndarray:
+def draw_lines(
+    image: np.ndarray, lines: Iterable[Sequence[float]], size_classes: Iterable[int] | None = None, thickness: int = 2
+) -> np.ndarray:
     """Draw (u1, v1, u2, v2) segments, coloured by size class (0 unknown .. 3 large), in place."""
     classes = list(size_classes) if size_classes is not None else None
     for i, (u1, v1, u2, v2) in enumerate(lines):
         colour = LINE_COLOURS.get(classes[i] if classes else 0, LINE_COLOURS[0])
-        cv2.line(image, (int(round(u1)), int(round(v1))), (int(round(u2)), int(round(v2))), colour, thickness,
-                 cv2.LINE_AA)
+        cv2.line(
+            image, (int(round(u1)), int(round(v1))), (int(round(u2)), int(round(v2))), colour, thickness, cv2.LINE_AA
+        )
     return image
 
 

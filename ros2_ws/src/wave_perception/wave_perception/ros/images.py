@@ -4,6 +4,7 @@ Uses the message classes only (no rclpy), so nodes, the simulator's bag writer a
 share one conversion. Images are HxW (mono, 32FC1) or HxWx3 (colour, channel order as the
 encoding says); rows are copied out when ``step`` has padding.
 """
+
 from __future__ import annotations
 
 import numpy as np
@@ -75,8 +76,13 @@ def to_gray(image: np.ndarray, encoding: str) -> np.ndarray:
 
     if image.ndim == 2:
         return image
-    code = {'rgb8': cv2.COLOR_RGB2GRAY, 'bgr8': cv2.COLOR_BGR2GRAY, '8UC3': cv2.COLOR_BGR2GRAY,
-            'rgba8': cv2.COLOR_RGBA2GRAY, 'bgra8': cv2.COLOR_BGRA2GRAY}.get(encoding)
+    code = {
+        'rgb8': cv2.COLOR_RGB2GRAY,
+        'bgr8': cv2.COLOR_BGR2GRAY,
+        '8UC3': cv2.COLOR_BGR2GRAY,
+        'rgba8': cv2.COLOR_RGBA2GRAY,
+        'bgra8': cv2.COLOR_BGRA2GRAY,
+    }.get(encoding)
     if code is None:
         raise ImageError(f'cannot convert {encoding} to gray')
     return cv2.cvtColor(image, code)
@@ -85,8 +91,11 @@ def to_gray(image: np.ndarray, encoding: str) -> np.ndarray:
 def camera_info_msg(fields: dict, header: Header | None = None) -> CameraInfo:
     """A CameraInfo from the field dict that calibrations and the simulator's rig give
     (width, height, distortion_model, d, k, r, p as row-major lists)."""
-    msg = CameraInfo(width=int(fields['width']), height=int(fields['height']),
-                     distortion_model=fields.get('distortion_model', 'plumb_bob'))
+    msg = CameraInfo(
+        width=int(fields['width']),
+        height=int(fields['height']),
+        distortion_model=fields.get('distortion_model', 'plumb_bob'),
+    )
     if header is not None:
         msg.header = header
     msg.d, msg.k, msg.r, msg.p = ([float(x) for x in fields[key]] for key in ('d', 'k', 'r', 'p'))

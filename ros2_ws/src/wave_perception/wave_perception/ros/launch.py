@@ -4,6 +4,7 @@ directory and executables, and child processes with a name, a log file and a cle
 Children get SIGTERM when their parent dies, even by SIGKILL (PR_SET_PDEATHSIG), so no node is
 left behind by a runner or a test that was killed.
 """
+
 from __future__ import annotations
 
 import ctypes
@@ -26,6 +27,7 @@ def _die_with_parent() -> None:
 
 def package_share(package: str) -> Path:
     from ament_index_python.packages import PackageNotFoundError, get_package_share_directory
+
     try:
         return Path(get_package_share_directory(package))
     except PackageNotFoundError:
@@ -34,6 +36,7 @@ def package_share(package: str) -> Path:
 
 def package_executable(package: str, executable: str) -> Path:
     from ament_index_python.packages import PackageNotFoundError, get_package_prefix
+
     try:
         path = Path(get_package_prefix(package)) / 'lib' / package / executable
     except PackageNotFoundError:
@@ -59,8 +62,13 @@ class ManagedProcess:
         if self.log_dir is not None and self._log is None:
             self._log = open(self.log_dir / f'{self.name}.log', 'ab')
         self.proc = subprocess.Popen(
-            self.argv, stdin=subprocess.DEVNULL, stdout=self._log or None, stderr=subprocess.STDOUT
-            if self._log else None, start_new_session=True, preexec_fn=_die_with_parent)
+            self.argv,
+            stdin=subprocess.DEVNULL,
+            stdout=self._log or None,
+            stderr=subprocess.STDOUT if self._log else None,
+            start_new_session=True,
+            preexec_fn=_die_with_parent,
+        )
 
     def poll(self) -> int | None:
         return None if self.proc is None else self.proc.poll()

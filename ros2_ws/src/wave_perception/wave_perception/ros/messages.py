@@ -1,4 +1,5 @@
 """Message plumbing shared by nodes and tools: stamps as integer ns, message classes by type name."""
+
 from __future__ import annotations
 
 import importlib
@@ -35,5 +36,5 @@ def import_message_type(msgtype: str) -> type:
         return getattr(module, name)
     except (ImportError, AttributeError):
         raise UnknownMessageType(
-            f'message type {msgtype} is not defined in this ROS environment '
-            f'(build or source the package {pkg})') from None
+            f'message type {msgtype} is not defined in this ROS environment (build or source the package {pkg})'
+        ) from None

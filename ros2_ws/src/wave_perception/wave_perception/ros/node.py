@@ -3,6 +3,7 @@ declared from the algorithms' dataclasses, stereo pairing at the input queue's d
 
 This is adapter code and imports rclpy; algorithm modules must not import it.
 """
+
 from __future__ import annotations
 
 import sys
@@ -23,8 +24,11 @@ def input_synchronizer(node: Node, tolerance_ns: int = 0, live_queue: int = 5) -
     queue (and their stamps for 0.1 s each, at least 1 s): in a replay one input can stall for
     seconds while a reliable reader waits for a repaired sample, and the other must wait with it."""
     depth = input_queue_depth(node)
-    return StampSynchronizer(tolerance_ns=int(tolerance_ns), queue_size=max(int(live_queue), depth),
-                             timeout_ns=max(1_000_000_000, depth * 100_000_000, int(tolerance_ns)))
+    return StampSynchronizer(
+        tolerance_ns=int(tolerance_ns),
+        queue_size=max(int(live_queue), depth),
+        timeout_ns=max(1_000_000_000, depth * 100_000_000, int(tolerance_ns)),
+    )
 
 
 def add_to_pair(sync: StampSynchronizer, drops: InputDrops, topic: str, side: str, stamp: int, item):
@@ -38,9 +42,13 @@ def add_to_pair(sync: StampSynchronizer, drops: InputDrops, topic: str, side: st
     return pair
 
 
-def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None,
-             run: Callable[[Node], None] | None = None, prog: str = '',
-             reraise: bool = False) -> int:
+def run_node(
+    make_node: Callable[[], Node],
+    args: Sequence[str] | None = None,
+    run: Callable[[Node], None] | None = None,
+    prog: str = '',
+    reraise: bool = False,
+) -> int:
     """Init rclpy, build the node, ``run(node)`` (default: spin) until done, Ctrl-C or shutdown.
 
     The Jazzy main() shape: KeyboardInterrupt and ExternalShutdownException end the run
@@ -63,7 +71,7 @@ def run_node(make_node: Callable[[], Node], args: Sequence[str] | None = None,
     except ValueError as exc:
         if reraise:
             raise
-        print(f"{prog or 'wave'}: error: {exc}", file=sys.stderr)
+        print(f'{prog or "wave"}: error: {exc}', file=sys.stderr)
         code = 2
     finally:
         if node is not None:
@@ -91,8 +99,8 @@ class InputDrops:
         self.counts[key] = self.counts.get(key, 0) + 1
         # rclpy throttles per call site: a storm of drops gives one line per throttle period
         self._node.get_logger().warning(
-            f'dropped input on {topic}: {reason} ({self.counts[key]} so far)',
-            throttle_duration_sec=self._throttle_s)
+            f'dropped input on {topic}: {reason} ({self.counts[key]} so far)', throttle_duration_sec=self._throttle_s
+        )
 
     @property
     def total(self) -> int:
@@ -150,8 +158,13 @@ def field_comments(cls: type) -> dict[str, str]:
     return out
 
 
-def declare_parameters_from(node: Node, defaults: object, descriptions: dict[str, str] | None = None,
-                            prefix: str = '', exclude: Sequence[str] = ()) -> dict[str, object]:
+def declare_parameters_from(
+    node: Node,
+    defaults: object,
+    descriptions: dict[str, str] | None = None,
+    prefix: str = '',
+    exclude: Sequence[str] = (),
+) -> dict[str, object]:
     """Declare one parameter per dataclass field of ``defaults`` (less ``exclude``); name -> value.
 
     Descriptions come from ``descriptions`` or else from the field's comment in the dataclass
@@ -171,9 +184,11 @@ def declare_parameters_from(node: Node, defaults: object, descriptions: dict[str
             raise ValueError(f'parameter {prefix}{f.name} has no description')
         default = getattr(defaults, f.name)
         # a tuple is a number array: dynamic typing lets YAML write [3, 9] as well as [3.0, 9.0]
-        param = node.declare_parameter(prefix + f.name, default,
-                                       ParameterDescriptor(description=texts[f.name],
-                                                           dynamic_typing=isinstance(default, tuple)))
+        param = node.declare_parameter(
+            prefix + f.name,
+            default,
+            ParameterDescriptor(description=texts[f.name], dynamic_typing=isinstance(default, tuple)),
+        )
         if isinstance(default, tuple):
             try:
                 values[f.name] = tuple(float(v) for v in param.value)
@@ -194,8 +209,14 @@ class TopicDiscovery:
     may raise ValueError to refuse a topic (logged once, never retried).
     """
 
-    def __init__(self, node: Node, on_topic: Callable[[str, str, list[QoSProfile]], None],
-                 wanted: Sequence[str] = (), excluded: Sequence[str] = (), period_s: float = 0.1) -> None:
+    def __init__(
+        self,
+        node: Node,
+        on_topic: Callable[[str, str, list[QoSProfile]], None],
+        wanted: Sequence[str] = (),
+        excluded: Sequence[str] = (),
+        period_s: float = 0.1,
+    ) -> None:
         self._node = node
         self._on_topic = on_topic
         self._wanted = set(wanted)
@@ -213,8 +234,9 @@ class TopicDiscovery:
                 continue
             if not self._wanted and topic in self._excluded:
                 continue
-            publishers = [info for info in node.get_publishers_info_by_topic(topic)
-                          if info.node_name != node.get_name()]
+            publishers = [
+                info for info in node.get_publishers_info_by_topic(topic) if info.node_name != node.get_name()
+            ]
             if not publishers:
                 continue
             self.seen.add(topic)

@@ -4,6 +4,7 @@ Live, sensor inputs use the sensor-data profile (best effort, keep last 5); a lo
 (``./wave run``) makes them reliable and deep through two node parameters (``input_reliable``,
 ``input_queue_depth``), so a node that stalls works through its backlog instead of losing frames.
 """
+
 from __future__ import annotations
 
 from collections.abc import Sequence
@@ -29,19 +30,22 @@ from rosbags.interfaces import (
 )
 
 
-_REL = {QosReliability.RELIABLE: ReliabilityPolicy.RELIABLE,
-        QosReliability.BEST_EFFORT: ReliabilityPolicy.BEST_EFFORT}
+_REL = {QosReliability.RELIABLE: ReliabilityPolicy.RELIABLE, QosReliability.BEST_EFFORT: ReliabilityPolicy.BEST_EFFORT}
 
 
-_DUR = {QosDurability.TRANSIENT_LOCAL: DurabilityPolicy.TRANSIENT_LOCAL,
-        QosDurability.VOLATILE: DurabilityPolicy.VOLATILE}
+_DUR = {
+    QosDurability.TRANSIENT_LOCAL: DurabilityPolicy.TRANSIENT_LOCAL,
+    QosDurability.VOLATILE: DurabilityPolicy.VOLATILE,
+}
 
 
 _HIST = {QosHistory.KEEP_ALL: HistoryPolicy.KEEP_ALL, QosHistory.KEEP_LAST: HistoryPolicy.KEEP_LAST}
 
 
-_LIVE = {QosLiveliness.MANUAL_BY_TOPIC: LivelinessPolicy.MANUAL_BY_TOPIC,
-         QosLiveliness.AUTOMATIC: LivelinessPolicy.AUTOMATIC}
+_LIVE = {
+    QosLiveliness.MANUAL_BY_TOPIC: LivelinessPolicy.MANUAL_BY_TOPIC,
+    QosLiveliness.AUTOMATIC: LivelinessPolicy.AUTOMATIC,
+}
 
 
 #: rmw's "infinite" duration as stored in bags; rclpy wants a zero Duration for it.
@@ -62,8 +66,9 @@ def qos_from_bag(profiles: Sequence[Qos], default_depth: int = 10) -> QoSProfile
     No recorded profile: reliable, volatile, keep last ``default_depth``.
     """
     if not profiles:
-        return QoSProfile(depth=default_depth, reliability=ReliabilityPolicy.RELIABLE,
-                          durability=DurabilityPolicy.VOLATILE)
+        return QoSProfile(
+            depth=default_depth, reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE
+        )
     reliable = all(p.reliability == QosReliability.RELIABLE for p in profiles)
     latched = all(p.durability == QosDurability.TRANSIENT_LOCAL for p in profiles)
     depth = max([default_depth] + [p.depth for p in profiles])
@@ -94,16 +99,25 @@ def qos_to_bag(profile: QoSProfile) -> Qos:
     dur = {v: k for k, v in _DUR.items()}.get(profile.durability, QosDurability.VOLATILE)
     hist = {v: k for k, v in _HIST.items()}.get(profile.history, QosHistory.KEEP_LAST)
     live = {v: k for k, v in _LIVE.items()}.get(profile.liveliness, QosLiveliness.AUTOMATIC)
-    return Qos(hist, profile.depth, rel, dur, _bag_time(profile.deadline), _bag_time(profile.lifespan),
-               live, _bag_time(profile.liveliness_lease_duration), False)
+    return Qos(
+        hist,
+        profile.depth,
+        rel,
+        dur,
+        _bag_time(profile.deadline),
+        _bag_time(profile.lifespan),
+        live,
+        _bag_time(profile.liveliness_lease_duration),
+        False,
+    )
 
 
 def subscription_qos_for(publisher_profiles: Sequence[QoSProfile], depth: int = 100) -> QoSProfile:
     """A subscription QoS compatible with every given publisher (for recording)."""
-    reliable = bool(publisher_profiles) and all(
-        p.reliability == ReliabilityPolicy.RELIABLE for p in publisher_profiles)
+    reliable = bool(publisher_profiles) and all(p.reliability == ReliabilityPolicy.RELIABLE for p in publisher_profiles)
     latched = bool(publisher_profiles) and all(
-        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publisher_profiles)
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in publisher_profiles
+    )
     return QoSProfile(
         depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
@@ -130,20 +144,33 @@ def sensor_input_qos(node: Node) -> QoSProfile:
     lost bursts of 3-8 frames of 1.5 MB before they reached the queue.)
     """
     depth = input_queue_depth(node)
-    reliable = node.declare_parameter(INPUT_RELIABLE, False, ParameterDescriptor(
-        description='subscribe to the sensor topics reliable (a lossless bag replay; a live best-effort '
-                    'camera driver would not match)')).value
-    return QoSProfile(depth=depth, history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
-                      durability=DurabilityPolicy.VOLATILE)
+    reliable = node.declare_parameter(
+        INPUT_RELIABLE,
+        False,
+        ParameterDescriptor(
+            description='subscribe to the sensor topics reliable (a lossless bag replay; a live best-effort '
+            'camera driver would not match)'
+        ),
+    ).value
+    return QoSProfile(
+        depth=depth,
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.VOLATILE,
+    )
 
 
 def input_queue_depth(node: Node) -> int:
     """The node's ``input_queue_depth`` parameter (declared on first use, default 5)."""
     if not node.has_parameter(INPUT_QUEUE_DEPTH):
-        node.declare_parameter(INPUT_QUEUE_DEPTH, qos_profile_sensor_data.depth, ParameterDescriptor(
-            description='messages kept per input while the node is busy (5 live; a bag replay sets more, '
-                        'so that no frame is lost)'))
+        node.declare_parameter(
+            INPUT_QUEUE_DEPTH,
+            qos_profile_sensor_data.depth,
+            ParameterDescriptor(
+                description='messages kept per input while the node is busy (5 live; a bag replay sets more, '
+                'so that no frame is lost)'
+            ),
+        )
     depth = node.get_parameter(INPUT_QUEUE_DEPTH).value
     if not isinstance(depth, int) or depth < 1:
         raise ValueError(f'{INPUT_QUEUE_DEPTH} must be an integer >= 1, got {depth!r}')
@@ -154,5 +181,9 @@ def stage_qos(node: Node, live_depth: int) -> QoSProfile:
     """Reliable, volatile, keep last ``live_depth`` or the node's ``input_queue_depth`` if deeper:
     the QoS of the graph's node-to-node topics (disparity, horizon, lines, tracks), on both ends,
     so that a replay's backlog is not overwritten between two nodes either."""
-    return QoSProfile(depth=max(int(live_depth), input_queue_depth(node)), history=HistoryPolicy.KEEP_LAST,
-                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+    return QoSProfile(
+        depth=max(int(live_depth), input_queue_depth(node)),
+        history=HistoryPolicy.KEEP_LAST,
+        reliability=ReliabilityPolicy.RELIABLE,
+        durability=DurabilityPolicy.VOLATILE,
+    )

@@ -28,16 +28,16 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Generic, TypeVar
 
-__all__ = ["StampPair", "SyncStats", "StampSynchronizer", "stamp_to_ns"]
+__all__ = ['StampPair', 'SyncStats', 'StampSynchronizer', 'stamp_to_ns']
 
-L = TypeVar("L")
-R = TypeVar("R")
+L = TypeVar('L')
+R = TypeVar('R')
 
 
 def stamp_to_ns(sec: int, nanosec: int) -> int:
     """builtin_interfaces/Time (sec, nanosec) as integer nanoseconds."""
     if int(nanosec) != nanosec or int(sec) != sec or not (0 <= nanosec < 1_000_000_000):
-        raise ValueError(f"stamp: need integer sec and nanosec in [0, 1e9), got {sec}, {nanosec}")
+        raise ValueError(f'stamp: need integer sec and nanosec in [0, 1e9), got {sec}, {nanosec}')
     return int(sec) * 1_000_000_000 + int(nanosec)
 
 
@@ -71,26 +71,29 @@ class SyncStats:
     @property
     def dropped(self) -> int:
         """All items dropped for any reason."""
-        return (self.timeout_left + self.timeout_right + self.overflow_left
-                + self.overflow_right + self.duplicate_left + self.duplicate_right)
+        return (
+            self.timeout_left
+            + self.timeout_right
+            + self.overflow_left
+            + self.overflow_right
+            + self.duplicate_left
+            + self.duplicate_right
+        )
 
 
 class StampSynchronizer(Generic[L, R]):
     """Two-input stamp synchroniser (see the module docstring for the exact rules)."""
 
-    def __init__(self, tolerance_ns: int = 0, queue_size: int = 10,
-                 timeout_ns: int = 1_000_000_000) -> None:
-        for name, v in (("tolerance_ns", tolerance_ns), ("queue_size", queue_size),
-                        ("timeout_ns", timeout_ns)):
+    def __init__(self, tolerance_ns: int = 0, queue_size: int = 10, timeout_ns: int = 1_000_000_000) -> None:
+        for name, v in (('tolerance_ns', tolerance_ns), ('queue_size', queue_size), ('timeout_ns', timeout_ns)):
             if isinstance(v, bool) or int(v) != v:
-                raise ValueError(f"StampSynchronizer: {name} must be an integer, got {v!r}")
+                raise ValueError(f'StampSynchronizer: {name} must be an integer, got {v!r}')
         if tolerance_ns < 0:
-            raise ValueError(f"StampSynchronizer: tolerance_ns must be >= 0, got {tolerance_ns}")
+            raise ValueError(f'StampSynchronizer: tolerance_ns must be >= 0, got {tolerance_ns}')
         if queue_size < 1:
-            raise ValueError(f"StampSynchronizer: queue_size must be >= 1, got {queue_size}")
+            raise ValueError(f'StampSynchronizer: queue_size must be >= 1, got {queue_size}')
         if timeout_ns <= 0 or timeout_ns < tolerance_ns:
-            raise ValueError(f"StampSynchronizer: timeout_ns must be > 0 and >= tolerance_ns, "
-                             f"got {timeout_ns}")
+            raise ValueError(f'StampSynchronizer: timeout_ns must be > 0 and >= tolerance_ns, got {timeout_ns}')
         self.tolerance_ns = int(tolerance_ns)
         self.queue_size = int(queue_size)
         self.timeout_ns = int(timeout_ns)
@@ -126,7 +129,7 @@ class StampSynchronizer(Generic[L, R]):
 
     # ------------------------------------------------------------------ internals
     def _count(self, reason: str, side: int, n: int = 1) -> None:
-        name = f"{reason}_{'left' if side == 0 else 'right'}"
+        name = f'{reason}_{"left" if side == 0 else "right"}'
         setattr(self.stats, name, getattr(self.stats, name) + n)
 
     def _expire(self) -> None:
@@ -137,23 +140,23 @@ class StampSynchronizer(Generic[L, R]):
             for t in old:
                 del q[t]
             if old:
-                self._count("timeout", side, len(old))
+                self._count('timeout', side, len(old))
 
     def _add(self, side: int, stamp_ns: int, item: Any) -> StampPair | None:
         if isinstance(stamp_ns, bool) or int(stamp_ns) != stamp_ns:
-            raise ValueError(f"StampSynchronizer: stamp must be integer ns, got {stamp_ns!r}")
+            raise ValueError(f'StampSynchronizer: stamp must be integer ns, got {stamp_ns!r}')
         stamp = int(stamp_ns)
         if stamp < 0:
-            raise ValueError(f"StampSynchronizer: stamp must be >= 0 ns, got {stamp}")
+            raise ValueError(f'StampSynchronizer: stamp must be >= 0 ns, got {stamp}')
         if self._newest is None or stamp > self._newest:
             self._newest = stamp
         self._expire()
         if stamp < self._newest - self.timeout_ns:
-            self._count("timeout", side)
+            self._count('timeout', side)
             return None
         mine, other = self._queues[side], self._queues[1 - side]
         if stamp in mine:
-            self._count("duplicate", side)
+            self._count('duplicate', side)
             return None
         best = None
         for t in other:
@@ -169,5 +172,5 @@ class StampSynchronizer(Generic[L, R]):
         mine[stamp] = item
         if len(mine) > self.queue_size:
             del mine[min(mine)]
-            self._count("overflow", side)
+            self._count('overflow', side)
         return None

@@ -12,6 +12,7 @@ reductions: results depend only on the inputs and the build.
 The kernels release the GIL, so the renderer runs the two cameras in two threads.
 Units and frames: as in render.py (m, px, level-camera canvas rows/columns).
 """
+
 from __future__ import annotations
 
 import math
@@ -41,6 +42,7 @@ def _fma_f32(typingctx, a, b, c):
         f = ir.FloatType()
         fn = cgutils.get_or_insert_function(builder.module, ir.FunctionType(f, [f, f, f]), 'llvm.fma.f32')
         return builder.call(fn, args)
+
     return sig, codegen
 
 
@@ -83,10 +85,12 @@ def bilinear_replicate4(img4, x, y):
     x1 = min(max(int(xf) + 1, 0), W - 1)
     y0 = min(max(int(yf), 0), H - 1)
     y1 = min(max(int(yf) + 1, 0), H - 1)
-    return (_lerp2(img4[y0, x0, 0], img4[y0, x1, 0], img4[y1, x0, 0], img4[y1, x1, 0], fx, fy),
-            _lerp2(img4[y0, x0, 1], img4[y0, x1, 1], img4[y1, x0, 1], img4[y1, x1, 1], fx, fy),
-            _lerp2(img4[y0, x0, 2], img4[y0, x1, 2], img4[y1, x0, 2], img4[y1, x1, 2], fx, fy),
-            _lerp2(img4[y0, x0, 3], img4[y0, x1, 3], img4[y1, x0, 3], img4[y1, x1, 3], fx, fy))
+    return (
+        _lerp2(img4[y0, x0, 0], img4[y0, x1, 0], img4[y1, x0, 0], img4[y1, x1, 0], fx, fy),
+        _lerp2(img4[y0, x0, 1], img4[y0, x1, 1], img4[y1, x0, 1], img4[y1, x1, 1], fx, fy),
+        _lerp2(img4[y0, x0, 2], img4[y0, x1, 2], img4[y1, x0, 2], img4[y1, x1, 2], fx, fy),
+        _lerp2(img4[y0, x0, 3], img4[y0, x1, 3], img4[y1, x0, 3], img4[y1, x1, 3], fx, fy),
+    )
 
 
 @_jit
@@ -97,7 +101,7 @@ def bilinear_wrap(img, x, y):
     yf = np.floor(y)
     fx = x - xf
     fy = y - yf
-    x0 = int(xf) & (W - 1)          # W, H powers of two (the texture tile is 512 x 512)
+    x0 = int(xf) & (W - 1)  # W, H powers of two (the texture tile is 512 x 512)
     x1 = (int(xf) + 1) & (W - 1)
     y0 = int(yf) & (H - 1)
     y1 = (int(yf) + 1) & (H - 1)
@@ -122,8 +126,14 @@ def bilinear_const_t(img_t, x, y):
     fy = y - yf
     xi = int(xf)
     yi = int(yf)
-    return _lerp2(_at_const_t(img_t, xi, yi), _at_const_t(img_t, xi + 1, yi),
-                  _at_const_t(img_t, xi, yi + 1), _at_const_t(img_t, xi + 1, yi + 1), fx, fy)
+    return _lerp2(
+        _at_const_t(img_t, xi, yi),
+        _at_const_t(img_t, xi + 1, yi),
+        _at_const_t(img_t, xi, yi + 1),
+        _at_const_t(img_t, xi + 1, yi + 1),
+        fx,
+        fy,
+    )
 
 
 @_jit
@@ -169,11 +179,61 @@ def texture(tile, rel_x, rel_y, foot, r_ref, inv_r_ref, sl_tab, sr_tab, lsr_tab,
 
 
 @_jit
-def level_columns(eta, fields, has_xi, Z32, gx, zs, invZ, s, gy0, hx0, hy0, inv_sp,
-                  v0, Hc, fpx, h, fh, fh4, zl0, zl1, xl0, xl1, ef0, ef1, el0, el1,
-                  cx_rel, cy_rel, cz, tile, r_ref, inv_r_ref, sl_tab, sr_tab, lsr_tab, off_u, off_v, cyaw, syaw,
-                  sin_rough, contrast, sun, glint_on, foam_on, wc_slope, foam_h, hz, zn, water_rgb,
-                  rgb_t, alpha_t, invz_t, edge_t):
+def level_columns(
+    eta,
+    fields,
+    has_xi,
+    Z32,
+    gx,
+    zs,
+    invZ,
+    s,
+    gy0,
+    hx0,
+    hy0,
+    inv_sp,
+    v0,
+    Hc,
+    fpx,
+    h,
+    fh,
+    fh4,
+    zl0,
+    zl1,
+    xl0,
+    xl1,
+    ef0,
+    ef1,
+    el0,
+    el1,
+    cx_rel,
+    cy_rel,
+    cz,
+    tile,
+    r_ref,
+    inv_r_ref,
+    sl_tab,
+    sr_tab,
+    lsr_tab,
+    off_u,
+    off_v,
+    cyaw,
+    syaw,
+    sin_rough,
+    contrast,
+    sun,
+    glint_on,
+    foam_on,
+    wc_slope,
+    foam_h,
+    hz,
+    zn,
+    water_rgb,
+    rgb_t,
+    alpha_t,
+    invz_t,
+    edge_t,
+):
     """Render the level canvas column by column (voxel-space walk, hit refinement, shading).
 
     eta: surface grid (float32, m); fields: the grid's (d eta/dx_local, d eta/dy_local, xi_fwd,
@@ -213,7 +273,7 @@ def level_columns(eta, fields, has_xi, Z32, gx, zs, invZ, s, gy0, hx0, hy0, inv_
         cm = np.float32(0.0)
         prev_c = np.iinfo(np.int32).max
         hsum = np.float32(0.0)
-        for k in range(K):       # no loop-carried dependency: the lookups overlap
+        for k in range(K):  # no loop-carried dependency: the lookups overlap
             e = bilinear_replicate(eta, gx[k], gy0 - zs[k] * sw)
             es[k] = e
             vrow[k] = min(max(f_v0 + (f_f * (f_h - e)) * invZ[k], -big), big)
@@ -223,10 +283,10 @@ def level_columns(eta, fields, has_xi, Z32, gx, zs, invZ, s, gy0, hx0, hy0, inv_
                 cm = v
             else:
                 if v > cm:
-                    hsum += np.float32(1.0)   # behind the running minimum: hidden water
+                    hsum += np.float32(1.0)  # behind the running minimum: hidden water
                 cm = min(cm, v)
             hcum[k] = hsum
-            c = int(math.ceil(cm))     # ceil(cm) <= r  <=>  cm <= r for integer rows r
+            c = int(math.ceil(cm))  # ceil(cm) <= r  <=>  cm <= r for integer rows r
             if c < prev_c and c >= 0 and c < Hc:
                 for r in range(c, upper):
                     kstar[r] = k
@@ -253,12 +313,12 @@ def level_columns(eta, fields, has_xi, Z32, gx, zs, invZ, s, gy0, hx0, hy0, inv_
             ht = ks < K
             vl = rf + np.float32(v0)
             fr = (not ht) and vl > 0
-            if fr:    # flat sea beyond max_range, between the last sample and the horizon row
+            if fr:  # flat sea beyond max_range, between the last sample and the horizon row
                 z = np.float32(fh) / max(vl, np.float32(1e-3))
                 el = np.float32(0.0)
             wt = ht or fr
             a = np.float32(1.0) if wt else np.float32(0.0)
-            if r == hr and not ht:     # horizon row: half covered by the far sea
+            if r == hr and not ht:  # horizon row: half covered by the far sea
                 a = np.float32(0.5)
                 z = np.float32(fh4)
             zh[r] = z
@@ -315,16 +375,29 @@ def level_columns(eta, fields, has_xi, Z32, gx, zs, invZ, s, gy0, hx0, hy0, inv_
             one_m = np.float32(1.0) - cos_c
             om2 = one_m * one_m
             F = np.float32(0.02) + np.float32(0.98) * om2 * om2 * one_m
-            w_sky = np.float32(1.0) - np.exp(-rz / np.float32(0.35))   # sky gradient by the reflection's elevation
+            w_sky = np.float32(1.0) - np.exp(-rz / np.float32(0.35))  # sky gradient by the reflection's elevation
             body_w = np.float32(0.75) + np.float32(0.5) * nz
-            tex = texture(tile, tdx + cx_rel, tdy + cy_rel, foot, r_ref, inv_r_ref, sl_tab, sr_tab, lsr_tab,
-                          off_u, off_v, cyaw, syaw)
+            tex = texture(
+                tile,
+                tdx + cx_rel,
+                tdy + cy_rel,
+                foot,
+                r_ref,
+                inv_r_ref,
+                sl_tab,
+                sr_tab,
+                lsr_tab,
+                off_u,
+                off_v,
+                cyaw,
+                syaw,
+            )
             mod = 1.0 + np.float64(contrast) * tex
             glint = np.float32(0.0)
             if glint_on:
                 x = rx * sun[0] + ry * sun[1] + rz * sun[2]
                 x = min(max(x, np.float32(0.0)), np.float32(1.0))
-                for _ in range(8):        # x^256: a narrow specular lobe
+                for _ in range(8):  # x^256: a narrow specular lobe
                     x = x * x
                 glint = F * x * np.float32(2500.0)
             foam = 0.0
@@ -348,8 +421,12 @@ def level_columns(eta, fields, has_xi, Z32, gx, zs, invZ, s, gy0, hx0, hy0, inv_
         for r in range(Hc):
             edge_t[w, r] = np.float32(0.0)
         for r in range(Hc - 1):
-            if (hk[r] - hk[r + 1]) > 0 and hit[r] and hit[r + 1] and \
-                    abs(invz_t[w, r] - invz_t[w, r + 1]) > np.float32(0.01) * invz_t[w, r]:
+            if (
+                (hk[r] - hk[r + 1]) > 0
+                and hit[r]
+                and hit[r + 1]
+                and abs(invz_t[w, r] - invz_t[w, r + 1]) > np.float32(0.01) * invz_t[w, r]
+            ):
                 edge_t[w, r] = np.float32(1.0)
                 edge_t[w, r + 1] = np.float32(1.0)
 
@@ -390,8 +467,12 @@ def _quad_t(img_t, xi, yi):
     if xi + 1 < 0 or yi + 1 < 0 or xi >= W or yi >= H:
         z = np.float32(0.0)
         return z, z, z, z
-    return (_at_const_t(img_t, xi, yi), _at_const_t(img_t, xi + 1, yi),
-            _at_const_t(img_t, xi, yi + 1), _at_const_t(img_t, xi + 1, yi + 1))
+    return (
+        _at_const_t(img_t, xi, yi),
+        _at_const_t(img_t, xi + 1, yi),
+        _at_const_t(img_t, xi, yi + 1),
+        _at_const_t(img_t, xi + 1, yi + 1),
+    )
 
 
 @_jit
@@ -433,8 +514,12 @@ def composite(rgb_t, alpha_t, invz_t, edge_t, mx, my, inv_dz, sky, wtab, out_rgb
                 if outside:
                     acc = 0.0
                 elif inside:
-                    acc = (rgb_t[ix, iy, ch] * w0 + rgb_t[ix + 1, iy, ch] * w1
-                           + rgb_t[ix, iy + 1, ch] * w2 + rgb_t[ix + 1, iy + 1, ch] * w3)
+                    acc = (
+                        rgb_t[ix, iy, ch] * w0
+                        + rgb_t[ix + 1, iy, ch] * w1
+                        + rgb_t[ix, iy + 1, ch] * w2
+                        + rgb_t[ix + 1, iy + 1, ch] * w3
+                    )
                 else:
                     acc = 0.0
                     for q in range(4):
@@ -490,8 +575,10 @@ def occlusion(disp, depth, depth_r, horizontal, occl, oof):
             o = valid and (u2 < lo or u2 > f_w or v2 < lo or v2 > f_h)
             xi = min(max(int(np.floor(u2)), 0), W - 2)
             yi = min(max(int(np.floor(v2)), 0), H - 2)
-            m = max(max(_far_if_nan(depth_r[yi, xi]), _far_if_nan(depth_r[yi, xi + 1])),
-                    max(_far_if_nan(depth_r[yi + 1, xi]), _far_if_nan(depth_r[yi + 1, xi + 1])))
+            m = max(
+                max(_far_if_nan(depth_r[yi, xi]), _far_if_nan(depth_r[yi, xi + 1])),
+                max(_far_if_nan(depth_r[yi + 1, xi]), _far_if_nan(depth_r[yi + 1, xi + 1])),
+            )
             oof[i, j] = o
             occl[i, j] = valid and not o and m < depth[i, j] * np.float32(0.97)
 
@@ -504,7 +591,7 @@ def matmul_f32(a, b, out):
     p = b.shape[1]
     out[:] = np.float32(0.0)
     n4 = n - n % 4
-    for i0 in range(0, n4, 4):          # four rows share each load of b
+    for i0 in range(0, n4, 4):  # four rows share each load of b
         o0 = out[i0]
         o1 = out[i0 + 1]
         o2 = out[i0 + 2]
@@ -515,7 +602,7 @@ def matmul_f32(a, b, out):
             a2 = a[i0 + 2, k]
             a3 = a[i0 + 3, k]
             bk = b[k]
-            for j in range(p):          # independent over j: vectorises without reassociation
+            for j in range(p):  # independent over j: vectorises without reassociation
                 bkj = bk[j]
                 o0[j] += a0 * bkj
                 o1[j] += a1 * bkj

@@ -16,6 +16,7 @@ exact, Y = U / (1 - i omega_e tau), so states, rates and accelerations are analy
 time (no integration, random access, same answer for any sampling rate).
 Frames: world (z up, mean water z = 0) and base_link (REP-103), see camera.py.
 """
+
 from __future__ import annotations
 
 import math
@@ -90,24 +91,24 @@ class BoatModel:
         XB, YB = np.meshgrid(xb, yb)
         xb, yb = XB.ravel(), YB.ravel()
         ch, sh = math.cos(params.heading), math.sin(params.heading)
-        kf = c.kx * ch + c.ky * sh           # wavenumber along the boat's x axis
-        kl = -c.kx * sh + c.ky * ch          # along its y axis
-        e = np.exp(1j * (np.outer(kf, xb) + np.outer(kl, yb)))   # (N, P)
+        kf = c.kx * ch + c.ky * sh  # wavenumber along the boat's x axis
+        kl = -c.kx * sh + c.ky * ch  # along its y axis
+        e = np.exp(1j * (np.outer(kf, xb) + np.outer(kl, yb)))  # (N, P)
         favg = e.mean(axis=1)
-        fsx = (e @ xb) / np.sum(xb ** 2)
-        fsy = (e @ yb) / np.sum(yb ** 2)
+        fsx = (e @ xb) / np.sum(xb**2)
+        fsy = (e @ yb) / np.sum(yb**2)
         vx, vy = params.speed * ch, params.speed * sh
-        self._we = c.omega - (c.kx * vx + c.ky * vy)           # encounter frequency, rad/s
+        self._we = c.omega - (c.kx * vx + c.ky * vy)  # encounter frequency, rad/s
         x0, y0 = params.start_xy
         base = c.amplitude * np.exp(1j * (c.kx * x0 + c.ky * y0 + c.phase))
         lp = 1.0 / (1.0 - 1j * self._we * params.time_constant)
-        self._ch = base * favg * lp     # complex amplitudes of the filtered forcings
+        self._ch = base * favg * lp  # complex amplitudes of the filtered forcings
         self._csx = base * fsx * lp
         self._csy = base * fsy * lp
         self._v = (vx, vy)
 
     def _series(self, coef: np.ndarray, t: np.ndarray, order: int) -> np.ndarray:
-        ph = np.exp(-1j * np.outer(t.ravel(), self._we))          # (T, N)
+        ph = np.exp(-1j * np.outer(t.ravel(), self._we))  # (T, N)
         c = coef * (-1j * self._we) ** order
         return np.real(ph @ c).reshape(t.shape)
 
@@ -130,16 +131,17 @@ class BoatModel:
         syd = p.roll_gain * self._series(self._csy, t, 1)
         pitch = -np.arctan(sx)
         roll = np.arctan(sy)
-        pitch_rate = -sxd / (1 + sx ** 2)
-        roll_rate = syd / (1 + sy ** 2)
+        pitch_rate = -sxd / (1 + sx**2)
+        roll_rate = syd / (1 + sy**2)
         yaw = np.full_like(t, p.heading)
         # Body rates from Euler rates (yaw rate 0): p = roll', q = pitch' cos(roll), r = -pitch' sin(roll).
         omega = np.stack([roll_rate, pitch_rate * np.cos(roll), -pitch_rate * np.sin(roll)], axis=-1)
         # Specific force: R^T (a_world + g e_z), a_world = (0, 0, heave'') (constant horizontal velocity).
         az = hdd + G
         # third row of R_world_base gives R^T e_z components: (-sin p, cos p sin r, cos p cos r)
-        sf = np.stack([-np.sin(pitch) * az, np.cos(pitch) * np.sin(roll) * az,
-                       np.cos(pitch) * np.cos(roll) * az], axis=-1)
+        sf = np.stack(
+            [-np.sin(pitch) * az, np.cos(pitch) * np.sin(roll) * az, np.cos(pitch) * np.cos(roll) * az], axis=-1
+        )
         x, y = self.position(t)
         return BoatState(t, x, y, h, roll, pitch, yaw, hd, roll_rate, pitch_rate, hdd, omega, sf)
 

@@ -22,6 +22,7 @@ camera_height is the height of the rig centre (midpoint of the baseline) above t
 water when the boat is level at zero heave, as in seed 001 ("the center of the stereo
 system was located ~20 cm above the average water surface").
 """
+
 from __future__ import annotations
 
 import math
@@ -33,9 +34,7 @@ RESOLUTIONS = {(640, 360), (1280, 720), (1920, 1080)}
 
 # Optical axes expressed in base_link for a level, forward-looking camera:
 # x_opt = -y_base (right), y_opt = -z_base (down), z_opt = +x_base (forward).
-R_BASE_OPTICAL_LEVEL = np.array([[0.0, 0.0, 1.0],
-                                 [-1.0, 0.0, 0.0],
-                                 [0.0, -1.0, 0.0]])
+R_BASE_OPTICAL_LEVEL = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
 
 
 def rot_x(a: float) -> np.ndarray:
@@ -123,9 +122,16 @@ class StereoRig:
         if which not in ('left', 'right'):
             raise ValueError(f"camera must be 'left' or 'right', got {which!r}")
         p = self.P_left if which == 'left' else self.P_right
-        return {'width': self.width, 'height': self.height, 'distortion_model': 'plumb_bob',
-                'd': [0.0] * 5, 'k': self.K.ravel().tolist(), 'r': self.R.ravel().tolist(),
-                'p': p.ravel().tolist(), 'frame_id': self.frame_left if which == 'left' else self.frame_right}
+        return {
+            'width': self.width,
+            'height': self.height,
+            'distortion_model': 'plumb_bob',
+            'd': [0.0] * 5,
+            'k': self.K.ravel().tolist(),
+            'r': self.R.ravel().tolist(),
+            'p': p.ravel().tolist(),
+            'frame_id': self.frame_left if which == 'left' else self.frame_right,
+        }
 
     # ------------------------------------------------------------- extrinsics
     @property
@@ -168,16 +174,17 @@ def horizon_line(K: np.ndarray, R_world_optical: np.ndarray) -> tuple[float, flo
     as in the renderer). Raises ValueError if the horizon line is (near) vertical in the image.
     """
     n_cam = R_world_optical.T @ np.array([0.0, 0.0, 1.0])
-    line = np.linalg.inv(K).T @ n_cam      # l . [u, v, 1] = 0
+    line = np.linalg.inv(K).T @ n_cam  # l . [u, v, 1] = 0
     if abs(line[1]) < 1e-9 * max(abs(line[0]), 1e-12):
         raise ValueError('horizon is vertical in the image (camera rolled by 90 deg)')
     return float(-line[0] / line[1]), float(-line[2] / line[1])
 
 
-def project(K: np.ndarray, R_world_optical: np.ndarray, centre: np.ndarray,
-            points: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def project(
+    K: np.ndarray, R_world_optical: np.ndarray, centre: np.ndarray, points: np.ndarray
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Project world points (..., 3) into a camera: returns (u px, v px, depth Z m along the optical axis)."""
-    pc = (np.asarray(points, float) - centre) @ R_world_optical   # = R^T (p - C) per row
+    pc = (np.asarray(points, float) - centre) @ R_world_optical  # = R^T (p - C) per row
     z = pc[..., 2]
     with np.errstate(divide='ignore', invalid='ignore'):
         u = K[0, 0] * pc[..., 0] / z + K[0, 2]

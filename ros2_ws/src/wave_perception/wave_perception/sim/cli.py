@@ -1,4 +1,5 @@
 """``./wave sim sea|tank|pixhawk``: ground-truth scenes as bags, and a fake Pixhawk."""
+
 from __future__ import annotations
 
 import argparse
@@ -31,14 +32,21 @@ def _imu_arguments(p: argparse.ArgumentParser) -> None:
 def _imu_params(args):
     from wave_perception.sim.imu import ImuParams
 
-    return ImuParams(rate_hz=args.imu_rate, mount_roll_deg=args.imu_mount_roll,
-                     mount_pitch_deg=args.imu_mount_pitch, clock_offset_s=args.imu_clock_offset,
-                     seed=args.seed + 1)
+    return ImuParams(
+        rate_hz=args.imu_rate,
+        mount_roll_deg=args.imu_mount_roll,
+        mount_pitch_deg=args.imu_mount_pitch,
+        clock_offset_s=args.imu_clock_offset,
+        seed=args.seed + 1,
+    )
 
 
 def sea_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog='wave sim sea', description='Simulate a stereo rig on a small boat at sea and write '
-                'a rosbag2 MCAP bag with the camera, IMU and truth topics.')
+    p = _Parser(
+        prog='wave sim sea',
+        description='Simulate a stereo rig on a small boat at sea and write '
+        'a rosbag2 MCAP bag with the camera, IMU and truth topics.',
+    )
     p.add_argument('--hs', type=float, default=0.25, help='significant wave height, m (default 0.25)')
     p.add_argument('--tp', type=float, default=4.0, help='peak period, s (default 4)')
     p.add_argument('--gamma', type=float, default=3.3, help='JONSWAP peak enhancement (default 3.3)')
@@ -58,8 +66,9 @@ def sea_parser() -> argparse.ArgumentParser:
     p.add_argument('--speed', type=float, default=0.0, help='boat speed, m/s')
     p.add_argument('--duration', type=float, default=10.0, help='s (default 10)')
     p.add_argument('--seed', type=int, default=0)
-    p.add_argument('--encoding', choices=['rgb8', 'mono8'], default='rgb8',
-                   help='image encoding (mono8 makes bags ~3x smaller)')
+    p.add_argument(
+        '--encoding', choices=['rgb8', 'mono8'], default='rgb8', help='image encoding (mono8 makes bags ~3x smaller)'
+    )
     p.add_argument('--out', type=Path, required=True, help='bag directory to create')
     _imu_arguments(p)
     return p
@@ -71,13 +80,28 @@ def sea_main(argv: list[str]) -> int:
     from wave_perception.sim.sea_bag import write_sea_bag
 
     w, h = args.resolution
-    scenario = SeaScenario(hs=args.hs, tp=args.tp, gamma=args.gamma, heading_deg=args.heading,
-                           spreading_deg=args.spreading, depth=args.depth, swell_hs=args.swell_hs,
-                           swell_tp=args.swell_tp, swell_heading_deg=args.swell_heading,
-                           camera_height=args.camera_height, baseline=args.baseline,
-                           baseline_length=args.baseline_length, width=w, height=h, focal_px=args.focal,
-                           mount_pitch_deg=args.mount_pitch, rate_hz=args.rate, speed=args.speed,
-                           duration=args.duration, seed=args.seed)
+    scenario = SeaScenario(
+        hs=args.hs,
+        tp=args.tp,
+        gamma=args.gamma,
+        heading_deg=args.heading,
+        spreading_deg=args.spreading,
+        depth=args.depth,
+        swell_hs=args.swell_hs,
+        swell_tp=args.swell_tp,
+        swell_heading_deg=args.swell_heading,
+        camera_height=args.camera_height,
+        baseline=args.baseline,
+        baseline_length=args.baseline_length,
+        width=w,
+        height=h,
+        focal_px=args.focal,
+        mount_pitch_deg=args.mount_pitch,
+        rate_hz=args.rate,
+        speed=args.speed,
+        duration=args.duration,
+        seed=args.seed,
+    )
     imu = _imu_params(args)
     if args.out.exists():
         raise ValueError(f'{args.out}: exists already, not overwriting')

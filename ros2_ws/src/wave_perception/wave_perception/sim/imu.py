@@ -17,6 +17,7 @@ Frames: world is the simulator's (x east = the boat's initial heading, y north, 
 the body frame FLU; MAVLink uses NED / FRD: R_ned_frd = T R_enu_flu F with T swapping x/y and
 negating z and F = diag(1, -1, -1).
 """
+
 from __future__ import annotations
 
 import math
@@ -37,16 +38,16 @@ G = 9.80665
 class ImuParams:
     """IMU model settings. Angles in degrees where named *_deg, else SI."""
 
-    rate_hz: float = 50.0                 # ATTITUDE and HIGHRES_IMU rate (Hz)
-    attitude_noise_deg: float = 0.03      # 1-sigma white noise on roll, pitch, yaw
-    gyro_noise: float = 0.003             # rad/s, 1-sigma
-    gyro_bias: tuple[float, float, float] = (0.002, -0.001, 0.0015)   # rad/s, FLU
-    accel_noise: float = 0.05             # m/s^2, 1-sigma
-    accel_bias: tuple[float, float, float] = (0.03, -0.02, 0.05)      # m/s^2, FLU
-    mount_roll_deg: float = 0.0           # camera-IMU mounting offset, roll
-    mount_pitch_deg: float = 0.0          # camera-IMU mounting offset, pitch
-    clock_offset_s: float = 0.0           # IMU clock minus camera clock (s)
-    boot_time_s: float = 120.0            # autopilot booted this long before the simulation start
+    rate_hz: float = 50.0  # ATTITUDE and HIGHRES_IMU rate (Hz)
+    attitude_noise_deg: float = 0.03  # 1-sigma white noise on roll, pitch, yaw
+    gyro_noise: float = 0.003  # rad/s, 1-sigma
+    gyro_bias: tuple[float, float, float] = (0.002, -0.001, 0.0015)  # rad/s, FLU
+    accel_noise: float = 0.05  # m/s^2, 1-sigma
+    accel_bias: tuple[float, float, float] = (0.03, -0.02, 0.05)  # m/s^2, FLU
+    mount_roll_deg: float = 0.0  # camera-IMU mounting offset, roll
+    mount_pitch_deg: float = 0.0  # camera-IMU mounting offset, pitch
+    clock_offset_s: float = 0.0  # IMU clock minus camera clock (s)
+    boot_time_s: float = 120.0  # autopilot booted this long before the simulation start
     seed: int = 1
 
     def __post_init__(self) -> None:
@@ -99,18 +100,19 @@ def measure(truth, params: ImuParams, start_stamp_ns: int) -> ImuMeasurements:
     noise = np.radians(params.attitude_noise_deg) * rng.standard_normal((n, 3))
     R_noise = Rotation.from_rotvec(noise).as_matrix()
     R_wi_meas = R_wi @ R_noise
-    quat = Rotation.from_matrix(R_wi_meas).as_quat()                # x, y, z, w
+    quat = Rotation.from_matrix(R_wi_meas).as_quat()  # x, y, z, w
     R_ned_frd = T_ENU_NED @ R_wi_meas @ F_FLU_FRD
-    rpy_ned = Rotation.from_matrix(R_ned_frd).as_euler('ZYX')[:, ::-1]   # roll, pitch, yaw
-    gyro_true = truth.angular_velocity @ R_bi                       # R_bi^T w, row-wise
+    rpy_ned = Rotation.from_matrix(R_ned_frd).as_euler('ZYX')[:, ::-1]  # roll, pitch, yaw
+    gyro_true = truth.angular_velocity @ R_bi  # R_bi^T w, row-wise
     accel_true = truth.linear_acceleration @ R_bi
     gyro = gyro_true + np.asarray(params.gyro_bias) + params.gyro_noise * rng.standard_normal((n, 3))
     accel = accel_true + np.asarray(params.accel_bias) + params.accel_noise * rng.standard_normal((n, 3))
     offset_ns = round(params.clock_offset_s * 1e9)
     stamp = truth.stamp_ns.astype(np.int64) + offset_ns
     boot_ms = np.round((truth.t + params.boot_time_s + params.clock_offset_s) * 1000).astype(np.int64)
-    return ImuMeasurements(stamp, truth.stamp_ns.astype(np.int64), boot_ms, quat, rpy_ned,
-                           gyro @ F_FLU_FRD, gyro, accel)
+    return ImuMeasurements(
+        stamp, truth.stamp_ns.astype(np.int64), boot_ms, quat, rpy_ned, gyro @ F_FLU_FRD, gyro, accel
+    )
 
 
 def mavlink_messages(meas: ImuMeasurements, index: int, mav) -> list:
@@ -121,9 +123,23 @@ def mavlink_messages(meas: ImuMeasurements, index: int, mav) -> list:
     gyro = meas.gyro_flu[index] @ F_FLU_FRD
     acc = meas.accel_flu[index] @ F_FLU_FRD
     attitude = mav.attitude_encode(boot_ms, roll, pitch, yaw, p, q, r)
-    highres = mav.highres_imu_encode(boot_ms * 1000, float(acc[0]), float(acc[1]), float(acc[2]),
-                                     float(gyro[0]), float(gyro[1]), float(gyro[2]),
-                                     0.2, 0.0, -0.4, 1013.25, 0.0, 0.0, 20.0, 0b111111111111)
+    highres = mav.highres_imu_encode(
+        boot_ms * 1000,
+        float(acc[0]),
+        float(acc[1]),
+        float(acc[2]),
+        float(gyro[0]),
+        float(gyro[1]),
+        float(gyro[2]),
+        0.2,
+        0.0,
+        -0.4,
+        1013.25,
+        0.0,
+        0.0,
+        20.0,
+        0b111111111111,
+    )
     return [attitude, highres]
 
 
@@ -147,8 +163,11 @@ def write_tlog(path, meas: ImuMeasurements, system_id: int = 1) -> int:
             recv_us = int(meas.true_stamp_ns[i] // 1000)
             msgs = []
             if last_heartbeat is None or meas.true_stamp_ns[i] - last_heartbeat >= 1_000_000_000:
-                msgs.append(mav.heartbeat_encode(mavlink2.MAV_TYPE_SURFACE_BOAT, mavlink2.MAV_AUTOPILOT_PX4,
-                                                 0, 0, mavlink2.MAV_STATE_ACTIVE))
+                msgs.append(
+                    mav.heartbeat_encode(
+                        mavlink2.MAV_TYPE_SURFACE_BOAT, mavlink2.MAV_AUTOPILOT_PX4, 0, 0, mavlink2.MAV_STATE_ACTIVE
+                    )
+                )
                 last_heartbeat = meas.true_stamp_ns[i]
             msgs += mavlink_messages(meas, i, mav)
             for msg in msgs:

@@ -7,6 +7,7 @@ COMMAND_LONG MAV_CMD_SET_MESSAGE_INTERVAL with COMMAND_ACK (and changes that mes
 rate) and answers TIMESYNC requests with its own clock (``clock_offset`` ahead of the host's
 real time). Messages are sent at real time, the motion is the simulation's from t = 0.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -27,15 +28,16 @@ class PixhawkStats:
     """What the fake vehicle did (for tests and the closing log line)."""
 
     sent: dict[str, int] = field(default_factory=dict)
-    commands: list[tuple[int, float]] = field(default_factory=list)   # (message id, interval us)
+    commands: list[tuple[int, float]] = field(default_factory=list)  # (message id, interval us)
     timesync_replies: int = 0
 
 
 class FakePixhawk:
     """Streams a SeaSimulation's IMU over a pymavlink connection string (udpout, tcp, serial)."""
 
-    def __init__(self, connection: str, simulation, imu: ImuParams | None = None,
-                 duration_s: float | None = None) -> None:
+    def __init__(
+        self, connection: str, simulation, imu: ImuParams | None = None, duration_s: float | None = None
+    ) -> None:
         from pymavlink import mavutil
 
         self.imu = imu or ImuParams()
@@ -79,10 +81,11 @@ class FakePixhawk:
             msg_id, interval_us = int(msg.param1), float(msg.param2)
             self.stats.commands.append((msg_id, interval_us))
             name = next((n for n, i in MSG_IDS.items() if i == msg_id), None)
-            result = 0 if name is not None else 3   # MAV_RESULT_ACCEPTED / UNSUPPORTED
+            result = 0 if name is not None else 3  # MAV_RESULT_ACCEPTED / UNSUPPORTED
             if name is not None:
-                self.rates_hz[name] = (self.imu.rate_hz if interval_us == 0 else
-                                       0.0 if interval_us < 0 else 1e6 / interval_us)
+                self.rates_hz[name] = (
+                    self.imu.rate_hz if interval_us == 0 else 0.0 if interval_us < 0 else 1e6 / interval_us
+                )
             mav.command_ack_send(MAV_CMD_SET_MESSAGE_INTERVAL, result)
         elif kind == 'TIMESYNC' and int(msg.tc1) == 0:
             mav.timesync_send(self._boot_clock_ns(), int(msg.ts1))
@@ -101,7 +104,7 @@ class FakePixhawk:
             if self.duration_s is not None and t >= self.duration_s:
                 break
             if now >= next_heartbeat:
-                self._send(mav.heartbeat_encode(2, 12, 0, 0, 4))   # SURFACE_BOAT, PX4, ACTIVE
+                self._send(mav.heartbeat_encode(2, 12, 0, 0, 4))  # SURFACE_BOAT, PX4, ACTIVE
                 next_heartbeat += 1.0
             chunk, i = self._sample(self.sim.scenario.t0 + t)
             encoded = None
@@ -109,11 +112,14 @@ class FakePixhawk:
                 if rate <= 0 or now < due[name]:
                     continue
                 due[name] += 1.0 / rate
-                if due[name] < now:          # we fell behind: do not burst to catch up
+                if due[name] < now:  # we fell behind: do not burst to catch up
                     due[name] = now + 1.0 / rate
                 if name == 'SYSTEM_TIME':
-                    self._send(mav.system_time_encode(self._own_clock_ns() // 1000,
-                                                      int((t + boot_s + self.imu.clock_offset_s) * 1000)))
+                    self._send(
+                        mav.system_time_encode(
+                            self._own_clock_ns() // 1000, int((t + boot_s + self.imu.clock_offset_s) * 1000)
+                        )
+                    )
                     continue
                 encoded = encoded or mavlink_messages(chunk, i, mav)
                 self._send(encoded[0] if name == 'ATTITUDE' else encoded[1])
@@ -132,8 +138,10 @@ class FakePixhawk:
 
 def main(argv: list[str]) -> int:
     """``./wave sim pixhawk --out CONN [--duration S] [scenario flags]``."""
-    parser = argparse.ArgumentParser(prog='wave sim pixhawk', description='A fake Pixhawk that streams the '
-                                     "simulated boat's attitude and IMU over MAVLink in real time.")
+    parser = argparse.ArgumentParser(
+        prog='wave sim pixhawk',
+        description="A fake Pixhawk that streams the simulated boat's attitude and IMU over MAVLink in real time.",
+    )
     parser.add_argument('--out', required=True, help='pymavlink connection, e.g. udpout:127.0.0.1:14550')
     parser.add_argument('--duration', type=float, default=0.0, help='stop after S seconds (0 = until Ctrl-C)')
     parser.add_argument('--hs', type=float, default=0.25, help='significant wave height, m')
@@ -150,10 +158,24 @@ def main(argv: list[str]) -> int:
     from wave_perception.sim.sea import SeaScenario, SeaSimulation
 
     duration = args.duration if args.duration > 0 else None
-    sim = SeaSimulation(SeaScenario(hs=args.hs, tp=args.tp, speed=args.speed, seed=args.seed,
-                                    duration=max(duration or 3600.0, 1.0), width=64, height=48))
-    imu = ImuParams(rate_hz=args.rate, mount_roll_deg=args.mount_roll, mount_pitch_deg=args.mount_pitch,
-                    clock_offset_s=args.clock_offset, seed=args.seed + 1)
+    sim = SeaSimulation(
+        SeaScenario(
+            hs=args.hs,
+            tp=args.tp,
+            speed=args.speed,
+            seed=args.seed,
+            duration=max(duration or 3600.0, 1.0),
+            width=64,
+            height=48,
+        )
+    )
+    imu = ImuParams(
+        rate_hz=args.rate,
+        mount_roll_deg=args.mount_roll,
+        mount_pitch_deg=args.mount_pitch,
+        clock_offset_s=args.clock_offset,
+        seed=args.seed + 1,
+    )
     vehicle = FakePixhawk(args.out, sim, imu, duration)
     print(f'wave sim pixhawk: streaming to {args.out} (Ctrl-C to stop)', file=sys.stderr)
     try:
@@ -162,8 +184,10 @@ def main(argv: list[str]) -> int:
         stats = vehicle.stats
     finally:
         vehicle.close()
-    print('wave sim pixhawk: sent ' + ', '.join(f'{k} {v}' for k, v in sorted(stats.sent.items()))
-          + f'; {len(stats.commands)} interval commands, {stats.timesync_replies} timesync replies',
-          file=sys.stderr)
+    print(
+        'wave sim pixhawk: sent '
+        + ', '.join(f'{k} {v}' for k, v in sorted(stats.sent.items()))
+        + f'; {len(stats.commands)} interval commands, {stats.timesync_replies} timesync replies',
+        file=sys.stderr,
+    )
     return 0
-

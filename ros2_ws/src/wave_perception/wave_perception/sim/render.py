@@ -62,6 +62,7 @@ Known limits (measured, see the tests):
   (__pycache__ next to _kernels.py, else numba's user cache dir; in memory only if neither is
   writable), after which the first frame costs ~0.5 s.
 """
+
 from __future__ import annotations
 
 import math
@@ -75,9 +76,9 @@ from wave_perception.sim.camera import StereoRig, horizon_line, project
 from wave_perception.sim.surface import SeaSurface
 
 
-CREST_PIECE_TOL_PX = 1.0   # px, largest deviation of a ridge point from its crest piece's straight line
-CREST_MIN_PIECE_PX = 6.0   # px, shortest crest piece reported
-BACK_FACE_RISE_TOL_M = 0.001   # m, a rise of the surface behind a ridge that ends its back face
+CREST_PIECE_TOL_PX = 1.0  # px, largest deviation of a ridge point from its crest piece's straight line
+CREST_MIN_PIECE_PX = 6.0  # px, shortest crest piece reported
+BACK_FACE_RISE_TOL_M = 0.001  # m, a rise of the surface behind a ridge that ends its back face
 
 
 def _split_polyline(q: np.ndarray, tol: float) -> list[tuple[int, int]]:
@@ -92,7 +93,7 @@ def _split_polyline(q: np.ndarray, tol: float) -> list[tuple[int, int]]:
             continue
         d = q[b] - q[a]
         n = math.hypot(d[0], d[1])
-        r = q[a + 1:b] - q[a]
+        r = q[a + 1 : b] - q[a]
         dist = np.abs(r[:, 0] * d[1] - r[:, 1] * d[0]) / n if n > 1e-9 else np.hypot(r[:, 0], r[:, 1])
         k = int(np.argmax(dist))
         if dist[k] <= tol:
@@ -127,9 +128,9 @@ class RenderOptions:
     sky_horizon_rgb: tuple[float, float, float] = (215.0, 222.0, 230.0)
     sky_zenith_rgb: tuple[float, float, float] = (70.0, 120.0, 190.0)
     water_rgb: tuple[float, float, float] = (12.0, 45.0, 60.0)
-    rms_roughness: float = 0.04   # rad, unresolved facet tilt: caps the Fresnel reflectance
-    threads: int = 2              # render the two cameras in parallel threads (1: sequential)
-    texture_follows_water: bool = True   # texture at the particles' mean positions (moves with the orbital motion)
+    rms_roughness: float = 0.04  # rad, unresolved facet tilt: caps the Fresnel reflectance
+    threads: int = 2  # render the two cameras in parallel threads (1: sequential)
+    texture_follows_water: bool = True  # texture at the particles' mean positions (moves with the orbital motion)
 
 
 @dataclass
@@ -165,21 +166,21 @@ class CrestLine:
     hides_from_other: bool
     midpoint_world: tuple[float, float, float] = (0.0, 0.0, 0.0)
     wave_id: int = -1
-    ridge_points: np.ndarray | None = field(default=None, repr=False)   # (N, 4) world x, y, z, height
+    ridge_points: np.ndarray | None = field(default=None, repr=False)  # (N, 4) world x, y, z, height
 
 
 @dataclass
 class StereoRender:
     """Output of StereoRenderer.render (see module docstring for the truth definitions)."""
 
-    left: np.ndarray           # (H, W, 3) uint8 RGB, primary camera
-    right: np.ndarray          # (H, W, 3) uint8 RGB, second camera (right or lower)
-    disparity: np.ndarray      # (H, W) float32 px, NaN invalid
-    depth: np.ndarray          # (H, W) float32 m, NaN invalid
-    depth_right: np.ndarray    # (H, W) float32 m, second camera
-    occlusion: np.ndarray      # (H, W) bool
-    out_of_frame: np.ndarray   # (H, W) bool
-    water: np.ndarray          # (H, W) bool, left pixel shows water (alpha > 0.5)
+    left: np.ndarray  # (H, W, 3) uint8 RGB, primary camera
+    right: np.ndarray  # (H, W, 3) uint8 RGB, second camera (right or lower)
+    disparity: np.ndarray  # (H, W) float32 px, NaN invalid
+    depth: np.ndarray  # (H, W) float32 m, NaN invalid
+    depth_right: np.ndarray  # (H, W) float32 m, second camera
+    occlusion: np.ndarray  # (H, W) bool
+    out_of_frame: np.ndarray  # (H, W) bool
+    water: np.ndarray  # (H, W) bool, left pixel shows water (alpha > 0.5)
     horizon: tuple[float, float]  # (slope, intercept) of v = slope u + intercept, left image
     crests: list[CrestLine] = field(default_factory=list)
 
@@ -216,8 +217,9 @@ class StereoRenderer:
 
     LAMBDA_TEX = 6.0  # texels per dominant texture period in the tile
 
-    def __init__(self, surface: SeaSurface, rig: StereoRig, options: RenderOptions = RenderOptions(),
-                 texture_yaw: float = 0.0) -> None:
+    def __init__(
+        self, surface: SeaSurface, rig: StereoRig, options: RenderOptions = RenderOptions(), texture_yaw: float = 0.0
+    ) -> None:
         self.surface = surface
         self.rig = rig
         self.o = options
@@ -236,19 +238,23 @@ class StereoRenderer:
         else:
             self.spacing0 = self._spacing_from_spectrum()
         self.tile = _make_tile(options.texture_seed)
-        self.crest_min_height: float | None = None   # m, smallest crest of the truth; None: 0.1 hs
+        self.crest_min_height: float | None = None  # m, smallest crest of the truth; None: 0.1 hs
         self.r_ref = 0.25  # m, range of texture octave 0
-        self._sun = np.array([math.cos(math.radians(options.sun_elevation_deg)) * math.cos(math.radians(options.sun_azimuth_deg)),
-                              math.cos(math.radians(options.sun_elevation_deg)) * math.sin(math.radians(options.sun_azimuth_deg)),
-                              math.sin(math.radians(options.sun_elevation_deg))])
+        self._sun = np.array(
+            [
+                math.cos(math.radians(options.sun_elevation_deg)) * math.cos(math.radians(options.sun_azimuth_deg)),
+                math.cos(math.radians(options.sun_elevation_deg)) * math.sin(math.radians(options.sun_azimuth_deg)),
+                math.sin(math.radians(options.sun_elevation_deg)),
+            ]
+        )
 
     def _spacing_from_spectrum(self) -> float:
         c = self.surface.components
         if len(c) == 0 or c.m0 <= 0:
             return 1.0
         k = c.k
-        var = c.amplitude ** 2 / 2
-        order = np.argsort(-k)           # shortest waves first
+        var = c.amplitude**2 / 2
+        order = np.argsort(-k)  # shortest waves first
         cum = np.cumsum(var[order]) / var.sum()
         idx = int(np.searchsorted(cum, 0.005))
         kcut = k[order][min(idx, len(k) - 1)]
@@ -260,21 +266,27 @@ class StereoRenderer:
         fh = np.array([z[0], z[1], 0.0])
         n = np.linalg.norm(fh)
         if n < 0.2:
-            raise ValueError('camera looks too steeply up or down for the renderer (optical axis within 11 deg of vertical)')
+            raise ValueError(
+                'camera looks too steeply up or down for the renderer (optical axis within 11 deg of vertical)'
+            )
         zl = fh / n
         xl = np.array([zl[1], -zl[0], 0.0])
         yl = np.array([0.0, 0.0, -1.0])
         R_wl = np.stack([xl, yl, zl], axis=1)
-        return R_wl, R_wl.T @ R_wc          # M: real optical -> level optical
+        return R_wl, R_wl.T @ R_wc  # M: real optical -> level optical
 
     def _canvas(self, M: np.ndarray, top_margin_px: float):
         rig = self.rig
         W, H, f = rig.width, rig.height, rig.focal_px
         Kinv = np.linalg.inv(rig.K)
         n = 64
-        us = np.concatenate([np.linspace(-0.5, W - 0.5, n), np.full(n, W - 0.5), np.linspace(W - 0.5, -0.5, n), np.full(n, -0.5)])
-        vs = np.concatenate([np.full(n, -0.5), np.linspace(-0.5, H - 0.5, n), np.full(n, H - 0.5), np.linspace(H - 0.5, -0.5, n)])
-        d = (M @ (Kinv @ np.stack([us, vs, np.ones_like(us)])))
+        us = np.concatenate(
+            [np.linspace(-0.5, W - 0.5, n), np.full(n, W - 0.5), np.linspace(W - 0.5, -0.5, n), np.full(n, -0.5)]
+        )
+        vs = np.concatenate(
+            [np.full(n, -0.5), np.linspace(-0.5, H - 0.5, n), np.full(n, H - 0.5), np.linspace(H - 0.5, -0.5, n)]
+        )
+        d = M @ (Kinv @ np.stack([us, vs, np.ones_like(us)]))
         # Keep the parts of the border at or below the top margin (the rest sees only sky).
         tmax = math.tan(math.radians(78.0))
         ok = d[2] > 1e-6
@@ -309,6 +321,7 @@ class StereoRenderer:
     def _pool(self):
         if getattr(self, '_executor', None) is None:
             from concurrent.futures import ThreadPoolExecutor
+
             self._executor = ThreadPoolExecutor(max_workers=self.o.threads, thread_name_prefix='sea-render')
         return self._executor
 
@@ -323,8 +336,9 @@ class StereoRenderer:
             self._rays = (xn, yn, (1.0 / np.sqrt(xn * xn + yn * yn + 1.0)).astype(np.float32))
         return self._rays
 
-    def render(self, t: float, C_left: np.ndarray, C_right: np.ndarray, R_wc: np.ndarray,
-               boat_yaw: float) -> StereoRender:
+    def render(
+        self, t: float, C_left: np.ndarray, C_right: np.ndarray, R_wc: np.ndarray, boat_yaw: float
+    ) -> StereoRender:
         """Render both cameras at time t (s); centres (m) and the common R_world_optical (see camera.py)."""
         rig = self.rig
         f = rig.focal_px
@@ -348,16 +362,30 @@ class StereoRenderer:
         my = np.empty((H, W), np.float32)
         inv_dz = np.empty((H, W), np.float32)
         sky = np.empty((H, W, 3), np.float32)
-        _k.frame_maps(xn, yn, inv_norm, np.ascontiguousarray(M, dtype=np.float64),
-                      np.ascontiguousarray(R_wc[2], dtype=np.float64), float(f), float(u0), float(v0),
-                      np.asarray(self.o.sky_horizon_rgb, np.float32), np.asarray(self.o.sky_zenith_rgb, np.float32),
-                      mx, my, inv_dz, sky)
+        _k.frame_maps(
+            xn,
+            yn,
+            inv_norm,
+            np.ascontiguousarray(M, dtype=np.float64),
+            np.ascontiguousarray(R_wc[2], dtype=np.float64),
+            float(f),
+            float(u0),
+            float(v0),
+            np.asarray(self.o.sky_horizon_rgb, np.float32),
+            np.asarray(self.o.sky_zenith_rgb, np.float32),
+            mx,
+            my,
+            inv_dz,
+            sky,
+        )
         maps = (mx, my, inv_dz, sky)
         if self.o.threads > 1:
             # the compiled kernels release the GIL: the two cameras render in parallel
-            futs = [self._pool().submit(self._render_camera, t, C, canvas, grid, R_wl, centre, maps)
-                    for C in (C_left, C_right)]
-            crests = self._crests(t, grid, C_left, C_right, R_wc, boat_yaw)   # meanwhile, on this thread
+            futs = [
+                self._pool().submit(self._render_camera, t, C, canvas, grid, R_wl, centre, maps)
+                for C in (C_left, C_right)
+            ]
+            crests = self._crests(t, grid, C_left, C_right, R_wc, boat_yaw)  # meanwhile, on this thread
             outs = [fu.result() for fu in futs]
         else:
             outs = [self._render_camera(t, C, canvas, grid, R_wl, centre, maps) for C in (C_left, C_right)]
@@ -371,15 +399,19 @@ class StereoRenderer:
         res.crests = self._finish_crests(crests, grid, boat_yaw, C_left, C_right, R_wc, depth, occl)
         return res
 
-    def _render_camera(self, t: float, C: np.ndarray, canvas, grid: dict, R_wl: np.ndarray, centre: np.ndarray,
-                       maps: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def _render_camera(
+        self, t: float, C: np.ndarray, canvas, grid: dict, R_wl: np.ndarray, centre: np.ndarray, maps: tuple
+    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """One camera in the real image: (uint8 RGB, alpha, depth Z m along the optical axis, NaN off water)."""
         mx, my, inv_dz, sky = maps
         H, W = mx.shape
         cam = self._render_level(t, C, canvas, grid, R_wl, centre)
         if cam is None:
-            return (np.clip(sky + np.float32(0.5), 0, 255).astype(np.uint8), np.zeros((H, W), np.float32),
-                    np.full((H, W), np.nan, np.float32))
+            return (
+                np.clip(sky + np.float32(0.5), 0, 255).astype(np.uint8),
+                np.zeros((H, W), np.float32),
+                np.full((H, W), np.nan, np.float32),
+            )
         rgb = np.empty((H, W, 3), np.uint8)
         alpha = np.empty((H, W), np.float32)
         z = np.empty((H, W), np.float32)
@@ -394,9 +426,16 @@ class StereoRenderer:
         rig = self.rig
         # lateral field: widest |x/z| of the level rays of the image border (+ margin)
         Kinv = np.linalg.inv(rig.K)
-        cu = np.array([[-0.5, -0.5, 1], [rig.width - 0.5, -0.5, 1], [-0.5, rig.height - 0.5, 1],
-                       [rig.width - 0.5, rig.height - 0.5, 1], [-0.5, rig.height / 2, 1],
-                       [rig.width - 0.5, rig.height / 2, 1]]).T
+        cu = np.array(
+            [
+                [-0.5, -0.5, 1],
+                [rig.width - 0.5, -0.5, 1],
+                [-0.5, rig.height - 0.5, 1],
+                [rig.width - 0.5, rig.height - 0.5, 1],
+                [-0.5, rig.height / 2, 1],
+                [rig.width - 0.5, rig.height / 2, 1],
+            ]
+        ).T
         d = M @ (Kinv @ cu)
         smax = float(np.max(np.abs(d[0] / np.maximum(d[2], 0.2)))) + 0.05
         zmax = self.max_range
@@ -405,7 +444,7 @@ class StereoRenderer:
         x_lo = -half_b - 2 * spacing
         x_hi = zmax + 2 * spacing
         y_half = zmax * smax + half_b + 2 * spacing
-        npts = (x_hi - x_lo) * 2 * y_half / spacing ** 2
+        npts = (x_hi - x_lo) * 2 * y_half / spacing**2
         if npts > self.o.max_grid_points:
             spacing *= math.sqrt(npts / self.o.max_grid_points)
             x_lo = -half_b - 2 * spacing
@@ -414,15 +453,30 @@ class StereoRenderer:
         xs = np.arange(x_lo, x_hi + spacing, spacing)
         ys = np.arange(-y_half, y_half + spacing, spacing)
         if self.o.texture_follows_water:
-            eta, dx, dy, xf, xl = self.surface.grid((float(centre[0]), float(centre[1])), yaw, xs, ys, t,
-                                                    displacement=True)
+            eta, dx, dy, xf, xl = self.surface.grid(
+                (float(centre[0]), float(centre[1])), yaw, xs, ys, t, displacement=True
+            )
         else:
             eta, dx, dy = self.surface.grid((float(centre[0]), float(centre[1])), yaw, xs, ys, t)
             xf = xl = None
         # slopes and displacements interleaved: the renderer reads all four at each hit point
         fields = np.stack([dx, dy, xf if xf is not None else dx, xl if xl is not None else dy], axis=-1)
-        return {'eta': eta, 'dx': dx, 'dy': dy, 'xif': xf, 'xil': xl, 'fields': fields, 'xs0': xs[0], 'ys0': ys[0], 'dxs': spacing,
-                'nx': len(xs), 'ny': len(ys), 'yaw': yaw, 'origin': centre[:2].copy(), 'smax': smax}
+        return {
+            'eta': eta,
+            'dx': dx,
+            'dy': dy,
+            'xif': xf,
+            'xil': xl,
+            'fields': fields,
+            'xs0': xs[0],
+            'ys0': ys[0],
+            'dxs': spacing,
+            'nx': len(xs),
+            'ny': len(ys),
+            'yaw': yaw,
+            'origin': centre[:2].copy(),
+            'smax': smax,
+        }
 
     def _steps(self, h: float, z_start: float, eta_range: float, spacing: float) -> np.ndarray:
         """March distances (m): ~samples_per_px samples per flat-sea image row, at most one grid cell apart."""
@@ -431,7 +485,7 @@ class StereoRenderer:
         heff = max(h - 0.5 * eta_range, 0.3 * h, 0.01)
         # dZ = Z^2 / (f heff q) means uniform steps in 1/Z: 1/Z_k = 1/Z_0 - k / (f heff q)
         a = 1.0 / (f * heff * q)
-        z_switch = math.sqrt(spacing / a)        # beyond: constant steps of one grid cell
+        z_switch = math.sqrt(spacing / a)  # beyond: constant steps of one grid cell
         zs = []
         if z_start < z_switch:
             n1 = int(math.ceil((1.0 / z_start - 1.0 / z_switch) / a))
@@ -456,7 +510,7 @@ class StereoRenderer:
         Wc, Hc = u1 - u0, v1 - v0
         xl, zl = R_wl[:, 0], R_wl[:, 2]
         h = float(C[2])
-        s = ((np.arange(Wc) + u0) / f).astype(f32)            # lateral slope x/z of each column
+        s = ((np.arange(Wc) + u0) / f).astype(f32)  # lateral slope x/z of each column
         eta = grid['eta']
         emax, emin = float(eta.max()), float(eta.min())
         # march start: nearer than any water the bottom canvas row can show
@@ -484,16 +538,61 @@ class StereoRenderer:
         invz = np.empty((Wc, Hc), f32)
         edge = np.empty((Wc, Hc), f32)
         foam_on = bool(o.whitecaps and self.hs > 0)
-        _k.level_columns(eta, grid['fields'], has_xi, Z32, gx, zs, invZ, s, gy0, hx0, gy0,
-                         float(inv_sp), int(v0), int(Hc), float(f), h, float(f * h), float(4 * f * h),
-                         f32(zl[0]), f32(zl[1]), f32(xl[0]), f32(xl[1]), f32(ef[0]), f32(ef[1]), f32(el[0]), f32(el[1]),
-                         f32(C[0] - centre[0]), f32(C[1] - centre[1]), f32(C[2]),
-                         self.tile, tp['r_ref'], tp['inv_r_ref'], tp['sl'], tp['sr'], tp['lsr'], tp['off_u'], tp['off_v'],
-                         tp['cyaw'], tp['syaw'],
-                         f32(math.sin(o.rms_roughness)), f32(o.texture_contrast), self._sun.astype(f32),
-                         bool(o.sun_glint), foam_on, f32(o.whitecap_slope), f32(0.25 * self.hs if foam_on else 1.0),
-                         np.asarray(o.sky_horizon_rgb, f32), np.asarray(o.sky_zenith_rgb, f32),
-                         np.asarray(o.water_rgb, f32), rgb, alpha, invz, edge)
+        _k.level_columns(
+            eta,
+            grid['fields'],
+            has_xi,
+            Z32,
+            gx,
+            zs,
+            invZ,
+            s,
+            gy0,
+            hx0,
+            gy0,
+            float(inv_sp),
+            int(v0),
+            int(Hc),
+            float(f),
+            h,
+            float(f * h),
+            float(4 * f * h),
+            f32(zl[0]),
+            f32(zl[1]),
+            f32(xl[0]),
+            f32(xl[1]),
+            f32(ef[0]),
+            f32(ef[1]),
+            f32(el[0]),
+            f32(el[1]),
+            f32(C[0] - centre[0]),
+            f32(C[1] - centre[1]),
+            f32(C[2]),
+            self.tile,
+            tp['r_ref'],
+            tp['inv_r_ref'],
+            tp['sl'],
+            tp['sr'],
+            tp['lsr'],
+            tp['off_u'],
+            tp['off_v'],
+            tp['cyaw'],
+            tp['syaw'],
+            f32(math.sin(o.rms_roughness)),
+            f32(o.texture_contrast),
+            self._sun.astype(f32),
+            bool(o.sun_glint),
+            foam_on,
+            f32(o.whitecap_slope),
+            f32(0.25 * self.hs if foam_on else 1.0),
+            np.asarray(o.sky_horizon_rgb, f32),
+            np.asarray(o.sky_zenith_rgb, f32),
+            np.asarray(o.water_rgb, f32),
+            rgb,
+            alpha,
+            invz,
+            edge,
+        )
         return {'rgb': rgb, 'alpha': alpha, 'invz': invz, 'edge': edge}
 
     def _texture_params(self, centre: np.ndarray) -> dict:
@@ -525,11 +624,17 @@ class StereoRenderer:
         of = octs.astype(f32)
         sl = f32(s_lat[0]) * np.exp2(-of)
         sr = sl * (f32(h) / np.maximum(f32(self.r_ref) * np.exp2(of), f32(h)))
-        return {'r_ref': f32(self.r_ref), 'inv_r_ref': f32(1.0 / self.r_ref), 'sl': sl, 'sr': sr,
-                'lsr': (f32(self.LAMBDA_TEX) / sr).astype(f32),
-                'off_u': np.mod(a_c * s_lat + 37.3 * octs, n).astype(f32),
-                'off_v': np.mod(b_c * s_rng + 91.7 * octs, n).astype(f32),
-                'cyaw': f32(cyaw), 'syaw': f32(syaw)}
+        return {
+            'r_ref': f32(self.r_ref),
+            'inv_r_ref': f32(1.0 / self.r_ref),
+            'sl': sl,
+            'sr': sr,
+            'lsr': (f32(self.LAMBDA_TEX) / sr).astype(f32),
+            'off_u': np.mod(a_c * s_lat + 37.3 * octs, n).astype(f32),
+            'off_v': np.mod(b_c * s_rng + 91.7 * octs, n).astype(f32),
+            'cyaw': f32(cyaw),
+            'syaw': f32(syaw),
+        }
 
     def _occlusion(self, disp: np.ndarray, depth: np.ndarray, depth_r: np.ndarray):
         """(occlusion, out_of_frame) bool masks of the left image (definitions in the module docstring)."""
@@ -539,8 +644,9 @@ class StereoRenderer:
         return occl, oof
 
     # ------------------------------------------------------------------ crests
-    def _crests(self, t: float, grid: dict, C_left: np.ndarray, C_right: np.ndarray, R_wc: np.ndarray,
-                boat_yaw: float) -> list[CrestLine]:
+    def _crests(
+        self, t: float, grid: dict, C_left: np.ndarray, C_right: np.ndarray, R_wc: np.ndarray, boat_yaw: float
+    ) -> list[CrestLine]:
         """Crest ridges of the grid with their ridge points projected into the left image.
 
         A ridge point is a local maximum of eta along the horizontal viewing axis (grid x), above
@@ -565,7 +671,7 @@ class StereoRenderer:
         xs = grid['xs0'] + sp * np.arange(grid['nx'])
         ys = grid['ys0'] + sp * np.arange(grid['ny'])
         key = (grid['nx'], grid['ny'], float(grid['xs0']), float(grid['ys0']), float(sp), crest_range)
-        if getattr(self, '_wedge_key', None) != key:     # the grid layout is the same every frame
+        if getattr(self, '_wedge_key', None) != key:  # the grid layout is the same every frame
             X, Y = np.meshgrid(xs, ys)
             self._wedge = (X, np.abs(Y), (X > 0.3) & (np.hypot(X, Y) < crest_range))
             self._wedge_key = key
@@ -604,8 +710,21 @@ class StereoRenderer:
             if b - a < 4 or (iy[b - 1] - iy[a]) * sp < max(4 * sp, 1.0):
                 continue
             wx, wy, wz, ph = wx_all[a:b], wy_all[a:b], wz_all[a:b], ph_all[a:b]
-            c = CrestLine(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, float(wz.max()), float(ph.max()),
-                          float(np.hypot(wx[-1] - wx[0], wy[-1] - wy[0])), math.nan, math.nan, 0, False)
+            c = CrestLine(
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                0.0,
+                float(wz.max()),
+                float(ph.max()),
+                float(np.hypot(wx[-1] - wx[0], wy[-1] - wy[0])),
+                math.nan,
+                math.nan,
+                0,
+                False,
+            )
             c.ridge_points = np.stack([wx, wy, wz, ph, wx, wy, wz], axis=1)
             out.append(c)
         if out:
@@ -615,9 +734,9 @@ class StereoRenderer:
             k = 0
             for c in out:
                 n = len(c.ridge_points)
-                c.ridge_points[:, 0] = ex[k:k + n]
-                c.ridge_points[:, 1] = ey[k:k + n]
-                c.ridge_points[:, 2] = ez[k:k + n]
+                c.ridge_points[:, 0] = ex[k : k + n]
+                c.ridge_points[:, 1] = ey[k : k + n]
+                c.ridge_points[:, 2] = ez[k : k + n]
                 k += n
         return out
 
@@ -662,13 +781,21 @@ class StereoRenderer:
         hidden = (tan_el < run_max - 1e-6) & (k <= end[:, None])
         first_hidden = np.where(hidden.any(axis=1), np.argmax(hidden, axis=1), 0)
         best = np.argmax(np.where(k < first_hidden[:, None], tan_el, -np.inf), axis=1)
-        best = np.where(first_hidden > 0, best, 0)      # nothing hidden: the edge is the ridge
+        best = np.where(first_hidden > 0, best, 0)  # nothing hidden: the edge is the ridge
         i = np.arange(len(wx))
         return px[i, best], py[i, best], e[i, best]
 
-    def _finish_crests(self, crests: list[CrestLine], grid: dict, boat_yaw: float, C_left: np.ndarray,
-                       C_right: np.ndarray, R_wc: np.ndarray, depth: np.ndarray,
-                       occl: np.ndarray) -> list[CrestLine]:
+    def _finish_crests(
+        self,
+        crests: list[CrestLine],
+        grid: dict,
+        boat_yaw: float,
+        C_left: np.ndarray,
+        C_right: np.ndarray,
+        R_wc: np.ndarray,
+        depth: np.ndarray,
+        occl: np.ndarray,
+    ) -> list[CrestLine]:
         """Image segments of the visible parts of each ridge (one CrestLine per straight piece).
 
         An edge point is visible when it projects into both images and no nearer water covers
@@ -689,8 +816,18 @@ class StereoRenderer:
         u_all, v_all, z_all = project(K, R_wc, C_left, allp)
         ur, vr, zr = project(K, R_wc, C_right, allp)
         # seen by both cameras: a crest outside the other image has no disparity
-        inside_all = ((z_all > 0.05) & (u_all >= 0) & (u_all <= W - 1) & (v_all >= 0) & (v_all <= H - 1)
-                      & (zr > 0.05) & (ur >= 0) & (ur <= W - 1) & (vr >= 0) & (vr <= H - 1))
+        inside_all = (
+            (z_all > 0.05)
+            & (u_all >= 0)
+            & (u_all <= W - 1)
+            & (v_all >= 0)
+            & (v_all <= H - 1)
+            & (zr > 0.05)
+            & (ur >= 0)
+            & (ur <= W - 1)
+            & (vr >= 0)
+            & (vr <= H - 1)
+        )
         k0 = 0
         for c in crests:
             pts = c.ridge_points
@@ -700,8 +837,9 @@ class StereoRenderer:
             ui = np.clip(np.rint(u), 0, W - 1).astype(int)
             vi = np.clip(np.rint(v), 0, H - 1).astype(int)
             # the edge pixel itself may show the crest's own face or the water beyond it
-            far = np.fmax(np.fmax(depth[np.maximum(vi - 1, 0), ui], depth[vi, ui]),
-                          depth[np.minimum(vi + 1, H - 1), ui])
+            far = np.fmax(
+                np.fmax(depth[np.maximum(vi - 1, 0), ui], depth[vi, ui]), depth[np.minimum(vi + 1, H - 1), ui]
+            )
             with np.errstate(invalid='ignore'):
                 seen = inside & ~(far < z * 0.98 - 0.02)
             # runs of consecutive visible points
@@ -718,31 +856,46 @@ class StereoRenderer:
                     continue
                 uv = np.stack([u[run], v[run]], axis=1)
                 for a, b in _split_polyline(uv, CREST_PIECE_TOL_PX):
-                    q = uv[a:b + 1]
+                    q = uv[a : b + 1]
                     cen = q.mean(axis=0)
                     r = q - cen
-                    ang = 0.5 * math.atan2(2.0 * float(r[:, 0] @ r[:, 1]),
-                                           float(r[:, 0] @ r[:, 0]) - float(r[:, 1] @ r[:, 1]))
-                    d = np.array([math.cos(ang), math.sin(ang)])   # principal axis (total least squares)
+                    ang = 0.5 * math.atan2(
+                        2.0 * float(r[:, 0] @ r[:, 1]), float(r[:, 0] @ r[:, 0]) - float(r[:, 1] @ r[:, 1])
+                    )
+                    d = np.array([math.cos(ang), math.sin(ang)])  # principal axis (total least squares)
                     tt = (q - cen) @ d
                     if tt.max() - tt.min() < CREST_MIN_PIECE_PX:
                         continue
                     e1, e2 = cen + tt.min() * d, cen + tt.max() * d
                     if e1[0] > e2[0]:
                         e1, e2 = e2, e1
-                    sel = run[a:b + 1]
+                    sel = run[a : b + 1]
                     piece = pts[sel]
                     j = int(np.argmax(piece[:, 6]))
-                    cm = piece[len(piece) // 2, 4:7]          # the ridge under the piece's middle
+                    cm = piece[len(piece) // 2, 4:7]  # the ridge under the piece's middle
                     dxy = cm[:2] - C_left[:2]
                     cb, sb = math.cos(boat_yaw), math.sin(boat_yaw)
                     bearing = math.atan2(-sb * dxy[0] + cb * dxy[1], cb * dxy[0] + sb * dxy[1])
                     length = float(np.hypot(*(piece[-1, 4:6] - piece[0, 4:6])))
                     n_occ = self._occluded_band(occl, e1[0], e1[1], e2[0], e2[1])
-                    out.append(CrestLine(float(e1[0]), float(e1[1]), float(e2[0]), float(e2[1]),
-                                         float(np.hypot(*dxy)), bearing, float(piece[j, 6]), float(piece[j, 3]),
-                                         length, math.nan, math.nan, n_occ, n_occ >= 3,
-                                         (float(cm[0]), float(cm[1]), float(cm[2]))))
+                    out.append(
+                        CrestLine(
+                            float(e1[0]),
+                            float(e1[1]),
+                            float(e2[0]),
+                            float(e2[1]),
+                            float(np.hypot(*dxy)),
+                            bearing,
+                            float(piece[j, 6]),
+                            float(piece[j, 3]),
+                            length,
+                            math.nan,
+                            math.nan,
+                            n_occ,
+                            n_occ >= 3,
+                            (float(cm[0]), float(cm[1]), float(cm[2])),
+                        )
+                    )
         if out:
             mids = np.array([c.midpoint_world for c in out])
             for side, C in (('shadow_length', C_left), ('shadow_length_other', C_right)):
@@ -764,7 +917,7 @@ class StereoRenderer:
             return out
         d, rc, zc = d[ok], rc[ok], zcs[ok]
         u = d / rc[:, None]
-        rs = rc[:, None] + np.arange(1, 400)[None, :] * grid['dxs'] * 0.5          # (P, 399)
+        rs = rc[:, None] + np.arange(1, 400)[None, :] * grid['dxs'] * 0.5  # (P, 399)
         px = C[0] + rs * u[:, 0:1]
         py = C[1] + rs * u[:, 1:2]
         yaw = grid['yaw']
@@ -789,6 +942,6 @@ class StereoRenderer:
         n = int(max(abs(u2 - u1), abs(v2 - v1))) + 1
         us = np.broadcast_to(np.rint(np.linspace(u1, u2, n)).astype(int), (band + 1, n))
         vs = np.linspace(v1, v2, n)
-        vv = np.rint(vs[None, :] - np.arange(band + 1)[:, None]).astype(int)   # rows dv = 0..band above the line
+        vv = np.rint(vs[None, :] - np.arange(band + 1)[:, None]).astype(int)  # rows dv = 0..band above the line
         ok = (vv >= 0) & (vv < H) & (us >= 0) & (us < W)
         return int(occl[vv[ok], us[ok]].sum())

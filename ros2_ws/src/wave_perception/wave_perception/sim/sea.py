@@ -12,6 +12,7 @@ Plain modules (no rclpy). Typical use::
 World frame: x, y horizontal, z up, z = 0 mean water; the boat starts at the origin heading
 along +x (yaw 0). Boat, camera and image conventions: see camera.py and boat.py.
 """
+
 from __future__ import annotations
 
 import math
@@ -87,9 +88,26 @@ class SeaScenario:
         def bad(msg: str) -> None:
             raise ValueError(f'invalid scenario: {msg}')
 
-        for name in ('hs', 'tp', 'gamma', 'camera_height', 'baseline_length', 'rate_hz', 'duration',
-                     'speed', 'mount_pitch_deg', 'heading_deg', 'spreading_deg', 'swell_hs', 'swell_tp', 'hfov_deg',
-                     'boat_length', 'boat_beam', 'boat_time_constant', 't0'):
+        for name in (
+            'hs',
+            'tp',
+            'gamma',
+            'camera_height',
+            'baseline_length',
+            'rate_hz',
+            'duration',
+            'speed',
+            'mount_pitch_deg',
+            'heading_deg',
+            'spreading_deg',
+            'swell_hs',
+            'swell_tp',
+            'hfov_deg',
+            'boat_length',
+            'boat_beam',
+            'boat_time_constant',
+            't0',
+        ):
             v = getattr(self, name)
             if not isinstance(v, (int, float)) or not math.isfinite(v):
                 bad(f'{name} must be a finite number, got {v!r}')
@@ -132,8 +150,10 @@ class SeaScenario:
         rig = self.rig()
         low = rig.lowest_camera_height()
         if low <= 0:
-            bad(f'camera under water: the lower camera of the {self.baseline} rig is {low:.3f} m above the '
-                f'mean water (camera_height {self.camera_height} m, baseline {self.baseline_length} m)')
+            bad(
+                f'camera under water: the lower camera of the {self.baseline} rig is {low:.3f} m above the '
+                f'mean water (camera_height {self.camera_height} m, baseline {self.baseline_length} m)'
+            )
         lp = 2 * math.pi / float(wavenumber(2 * math.pi / self.tp, self.depth))
         if self.hs / lp > 1.0 / 7.0:
             bad(f'hs / peak wavelength = {self.hs / lp:.3f} > 1/7: such a sea would be breaking everywhere')
@@ -153,9 +173,16 @@ class SeaScenario:
 
     def rig(self) -> StereoRig:
         """The StereoRig of this scenario (rig centre at the bow)."""
-        return StereoRig(width=self.width, height=self.height, focal_px=self.focal, baseline_m=self.baseline_length,
-                         baseline=self.baseline, mount_pitch_rad=math.radians(self.mount_pitch_deg),
-                         camera_height=self.camera_height, mount_x=self.boat_length / 2.0)
+        return StereoRig(
+            width=self.width,
+            height=self.height,
+            focal_px=self.focal,
+            baseline_m=self.baseline_length,
+            baseline=self.baseline,
+            mount_pitch_rad=math.radians(self.mount_pitch_deg),
+            camera_height=self.camera_height,
+            mount_x=self.boat_length / 2.0,
+        )
 
     @property
     def n_frames(self) -> int:
@@ -229,30 +256,58 @@ class SeaSimulation:
     def __init__(self, scenario: SeaScenario) -> None:
         self.scenario = sc = scenario
         self.rng = np.random.default_rng(sc.seed)
-        heading_world = 0.0                                   # the boat heads along +x
-        wave_dir = math.pi + math.radians(sc.heading_deg)     # waves travel TO this direction
-        comps = jonswap_components(sc.hs, sc.tp, gamma=sc.gamma, mean_dir=wave_dir, spread_deg=sc.spreading_deg,
-                                   depth=sc.depth, n=sc.n_components, rng=self.rng, model=sc.spreading_model)
+        heading_world = 0.0  # the boat heads along +x
+        wave_dir = math.pi + math.radians(sc.heading_deg)  # waves travel TO this direction
+        comps = jonswap_components(
+            sc.hs,
+            sc.tp,
+            gamma=sc.gamma,
+            mean_dir=wave_dir,
+            spread_deg=sc.spreading_deg,
+            depth=sc.depth,
+            n=sc.n_components,
+            rng=self.rng,
+            model=sc.spreading_model,
+        )
         if sc.swell_hs > 0:
-            comps = comps.concat(swell_components(sc.swell_hs, sc.swell_tp,
-                                                  direction=math.pi + math.radians(sc.swell_heading_deg),
-                                                  depth=sc.depth, rng=self.rng))
+            comps = comps.concat(
+                swell_components(
+                    sc.swell_hs,
+                    sc.swell_tp,
+                    direction=math.pi + math.radians(sc.swell_heading_deg),
+                    depth=sc.depth,
+                    rng=self.rng,
+                )
+            )
         self.components = comps
         self.surface = SeaSurface(comps, depth=sc.depth)
-        self.boat = BoatModel(self.surface, BoatParams(length=sc.boat_length, beam=sc.boat_beam,
-                                                       time_constant=sc.boat_time_constant, speed=sc.speed,
-                                                       heading=heading_world))
+        self.boat = BoatModel(
+            self.surface,
+            BoatParams(
+                length=sc.boat_length,
+                beam=sc.boat_beam,
+                time_constant=sc.boat_time_constant,
+                speed=sc.speed,
+                heading=heading_world,
+            ),
+        )
         self.rig = sc.rig()
         self.renderer = StereoRenderer(self.surface, self.rig, sc.render, texture_yaw=heading_world)
         lp = 2 * math.pi / float(wavenumber(2 * math.pi / sc.tp, sc.depth))
         thr = sc.crest_threshold if sc.crest_threshold is not None else max(0.3 * sc.hs, 1e-4)
         self.renderer.crest_min_height = sc.crest_min_height
-        self.centreline = CentrelineCrests(self.surface, (sc.boat_length / 2.0, 0.0), heading_world, sc.speed,
-                                           threshold=thr, look_ahead=min(self.renderer.max_range, 60.0),
-                                           dx=min(lp / 40.0, 0.25), dt=min(0.05, 1.0 / sc.rate_hz),
-                                           smooth_length=lp / 10.0,
-                                           max_wave_speed=1.2 * float(np.max(comps.omega / np.maximum(comps.k, 1e-9)))
-                                           if len(comps) else 1.0)
+        self.centreline = CentrelineCrests(
+            self.surface,
+            (sc.boat_length / 2.0, 0.0),
+            heading_world,
+            sc.speed,
+            threshold=thr,
+            look_ahead=min(self.renderer.max_range, 60.0),
+            dx=min(lp / 40.0, 0.25),
+            dt=min(0.05, 1.0 / sc.rate_hz),
+            smooth_length=lp / 10.0,
+            max_wave_speed=1.2 * float(np.max(comps.omega / np.maximum(comps.k, 1e-9))) if len(comps) else 1.0,
+        )
 
     def frame_times(self) -> np.ndarray:
         """Simulation times (s) of all frames."""
@@ -272,13 +327,32 @@ class SeaSimulation:
         waves = self.centreline.waves_at(t) if self.scenario.hs > 0 else []
         self._link_waves(r.crests, waves, pos, float(st.yaw))
         eta_b = float(self.surface.elevation(pos[0], pos[1], t))
-        return SimFrame(index=index, t=t, stamp_ns=self.stamp_ns(t), left=r.left, right=r.right, rig=self.rig,
-                        truth_disparity=r.disparity, truth_depth=r.depth, truth_depth_right=r.depth_right,
-                        truth_occlusion=r.occlusion, truth_out_of_frame=r.out_of_frame, truth_water=r.water,
-                        crests=r.crests, truth_waves=waves, roll=float(st.roll), pitch=float(st.pitch),
-                        yaw=float(st.yaw), horizon=r.horizon, heave=float(st.heave), surface_elevation=eta_b,
-                        camera_left_world=C_l, camera_right_world=C_r, R_world_optical=R_wc,
-                        boat_xy=(float(pos[0]), float(pos[1])))
+        return SimFrame(
+            index=index,
+            t=t,
+            stamp_ns=self.stamp_ns(t),
+            left=r.left,
+            right=r.right,
+            rig=self.rig,
+            truth_disparity=r.disparity,
+            truth_depth=r.depth,
+            truth_depth_right=r.depth_right,
+            truth_occlusion=r.occlusion,
+            truth_out_of_frame=r.out_of_frame,
+            truth_water=r.water,
+            crests=r.crests,
+            truth_waves=waves,
+            roll=float(st.roll),
+            pitch=float(st.pitch),
+            yaw=float(st.yaw),
+            horizon=r.horizon,
+            heave=float(st.heave),
+            surface_elevation=eta_b,
+            camera_left_world=C_l,
+            camera_right_world=C_r,
+            R_world_optical=R_wc,
+            boat_xy=(float(pos[0]), float(pos[1])),
+        )
 
     def _link_waves(self, crests: list[CrestLine], waves: list[TruthWave], pos: np.ndarray, yaw: float) -> None:
         """Give each crest line that crosses the centreline the id of the truth wave at that range."""
@@ -293,7 +367,10 @@ class SeaSimulation:
             rel = np.array([mx, my]) - bow
             along = float(rel @ hd)
             best = min(waves, key=lambda w: abs(w.range - along))
-            if abs(best.range - along) < 0.25 * lp and abs(float(rel @ np.array([-hd[1], hd[0]]))) < 0.5 * c.length + 0.5:
+            if (
+                abs(best.range - along) < 0.25 * lp
+                and abs(float(rel @ np.array([-hd[1], hd[0]]))) < 0.5 * c.length + 0.5
+            ):
                 c.wave_id = best.id
 
     def stamp_ns(self, t: float) -> int:
@@ -308,7 +385,6 @@ class SeaSimulation:
         t = t0 + np.arange(n) / rate_hz
         s: BoatState = self.boat.state(t)
         stamps = np.array([self.stamp_ns(float(x)) for x in t], dtype=np.int64)
-        return ImuSamples(stamps, t, s.roll, s.pitch, s.yaw, s.angular_velocity, s.specific_force, s.heave,
-                          s.heave_rate, s.heave_acc)
-
-
+        return ImuSamples(
+            stamps, t, s.roll, s.pitch, s.yaw, s.angular_velocity, s.specific_force, s.heave, s.heave_rate, s.heave_acc
+        )

@@ -15,6 +15,7 @@ Sea bag topics (bag time = capture stamp):
                                   camera clock (s): what camera-IMU calibration must find
 and, next to the bag, ``imu.tlog`` with the same IMU samples as MAVLink.
 """
+
 from __future__ import annotations
 
 import math
@@ -68,18 +69,37 @@ def truth_waves_msg(frame: SimFrame, header: Header, start_stamp_ns: int) -> Tru
     msg = TruthWaveArray(header=header, heave=float(frame.heave), surface_elevation=float(frame.surface_elevation))
     for w in frame.truth_waves:
         arrives = bool(np.isfinite(w.arrival_time))
-        msg.waves.append(TruthWave(
-            id=int(w.id), range=float(w.range), crest_elevation=float(w.crest_elevation), height=float(w.height),
-            closing_speed=float(w.closing_speed), time_to_impact=float(w.time_to_impact) if arrives else math.nan,
-            arrival_time=stamp(start_stamp_ns + round(w.arrival_time * 1e9)) if arrives else Time(),
-            arrives=arrives))
+        msg.waves.append(
+            TruthWave(
+                id=int(w.id),
+                range=float(w.range),
+                crest_elevation=float(w.crest_elevation),
+                height=float(w.height),
+                closing_speed=float(w.closing_speed),
+                time_to_impact=float(w.time_to_impact) if arrives else math.nan,
+                arrival_time=stamp(start_stamp_ns + round(w.arrival_time * 1e9)) if arrives else Time(),
+                arrives=arrives,
+            )
+        )
     for c in frame.crests:
-        msg.crests.append(TruthCrest(
-            wave_id=int(c.wave_id), u1=float(c.u1), v1=float(c.v1), u2=float(c.u2), v2=float(c.v2),
-            range=float(c.range), bearing=float(c.bearing), crest_elevation=float(c.crest_elevation),
-            height=float(c.height), length=float(c.length), shadow_length=float(c.shadow_length),
-            shadow_length_other=float(c.shadow_length_other), occluded_px=int(c.occluded_px),
-            hides_water=bool(c.hides_from_other)))
+        msg.crests.append(
+            TruthCrest(
+                wave_id=int(c.wave_id),
+                u1=float(c.u1),
+                v1=float(c.v1),
+                u2=float(c.u2),
+                v2=float(c.v2),
+                range=float(c.range),
+                bearing=float(c.bearing),
+                crest_elevation=float(c.crest_elevation),
+                height=float(c.height),
+                length=float(c.length),
+                shadow_length=float(c.shadow_length),
+                shadow_length_other=float(c.shadow_length_other),
+                occluded_px=int(c.occluded_px),
+                hides_water=bool(c.hides_from_other),
+            )
+        )
     return msg
 
 
@@ -87,13 +107,18 @@ def imu_msg(meas, i: int, frame_id: str = 'base_link') -> Imu:
     msg = Imu(header=Header(stamp=stamp(int(meas.stamp_ns[i])), frame_id=frame_id))
     x, y, z, w = (float(v) for v in meas.quat_enu_flu[i])
     msg.orientation = Quaternion(x=x, y=y, z=z, w=w)
-    msg.angular_velocity = Vector3(x=float(meas.gyro_flu[i, 0]), y=float(meas.gyro_flu[i, 1]),
-                                   z=float(meas.gyro_flu[i, 2]))
-    msg.linear_acceleration = Vector3(x=float(meas.accel_flu[i, 0]), y=float(meas.accel_flu[i, 1]),
-                                      z=float(meas.accel_flu[i, 2]))
+    msg.angular_velocity = Vector3(
+        x=float(meas.gyro_flu[i, 0]), y=float(meas.gyro_flu[i, 1]), z=float(meas.gyro_flu[i, 2])
+    )
+    msg.linear_acceleration = Vector3(
+        x=float(meas.accel_flu[i, 0]), y=float(meas.accel_flu[i, 1]), z=float(meas.accel_flu[i, 2])
+    )
     # MAVROS defaults (orientation 1 rad, gyro 0.02 deg/s, accel 0.0003 m/s^2), as diagonals
-    for cov, sd in ((msg.orientation_covariance, 1.0), (msg.angular_velocity_covariance, 0.000349065850398866),
-                    (msg.linear_acceleration_covariance, 0.0003)):
+    for cov, sd in (
+        (msg.orientation_covariance, 1.0),
+        (msg.angular_velocity_covariance, 0.000349065850398866),
+        (msg.linear_acceleration_covariance, 0.0003),
+    ):
         cov[0] = cov[4] = cov[8] = sd * sd
     return msg
 
@@ -102,8 +127,9 @@ def imu_msg(meas, i: int, frame_id: str = 'base_link') -> Imu:
 DISPARITY_QUANTUM = 1.0 / 64.0
 
 
-def write_sea_bag(sim: SeaSimulation, out: Path, imu: ImuParams, encoding: str = 'rgb8',
-                  progress: bool = True) -> dict[str, int]:
+def write_sea_bag(
+    sim: SeaSimulation, out: Path, imu: ImuParams, encoding: str = 'rgb8', progress: bool = True
+) -> dict[str, int]:
     """Render every frame of ``sim`` into the bag ``out`` (a new directory); returns topic counts.
 
     ``encoding``: 'rgb8' as rendered, or 'mono8' (luma) for small bags.
@@ -117,26 +143,32 @@ def write_sea_bag(sim: SeaSimulation, out: Path, imu: ImuParams, encoding: str =
     sensor, reliable = [sensor_data_qos()], [reliable_qos()]
     with BagWriter(out) as bag:
         for topic, msgtype, qos in (
-                ('/stereo/left/image_raw', 'sensor_msgs/msg/Image', sensor),
-                ('/stereo/right/image_raw', 'sensor_msgs/msg/Image', sensor),
-                ('/stereo/left/camera_info', 'sensor_msgs/msg/CameraInfo', sensor),
-                ('/stereo/right/camera_info', 'sensor_msgs/msg/CameraInfo', sensor),
-                ('/imu/data', 'sensor_msgs/msg/Imu', sensor),
-                ('/truth/disparity', 'sensor_msgs/msg/Image', reliable),
-                ('/truth/occlusion', 'sensor_msgs/msg/Image', reliable),
-                ('/truth/waves', 'wave_stereo_msgs/msg/TruthWaveArray', reliable),
-                ('/truth/attitude', 'geometry_msgs/msg/Vector3Stamped', reliable),
-                ('/truth/horizon', 'wave_stereo_msgs/msg/HorizonLine', reliable),
-                ('/truth/camera_imu', 'geometry_msgs/msg/Vector3Stamped', reliable)):
+            ('/stereo/left/image_raw', 'sensor_msgs/msg/Image', sensor),
+            ('/stereo/right/image_raw', 'sensor_msgs/msg/Image', sensor),
+            ('/stereo/left/camera_info', 'sensor_msgs/msg/CameraInfo', sensor),
+            ('/stereo/right/camera_info', 'sensor_msgs/msg/CameraInfo', sensor),
+            ('/imu/data', 'sensor_msgs/msg/Imu', sensor),
+            ('/truth/disparity', 'sensor_msgs/msg/Image', reliable),
+            ('/truth/occlusion', 'sensor_msgs/msg/Image', reliable),
+            ('/truth/waves', 'wave_stereo_msgs/msg/TruthWaveArray', reliable),
+            ('/truth/attitude', 'geometry_msgs/msg/Vector3Stamped', reliable),
+            ('/truth/horizon', 'wave_stereo_msgs/msg/HorizonLine', reliable),
+            ('/truth/camera_imu', 'geometry_msgs/msg/Vector3Stamped', reliable),
+        ):
             bag.add_topic(topic, msgtype, qos)
 
         def put(topic: str, t_ns: int, msg) -> None:
             bag.write(topic, t_ns, serialize_message(msg))
 
         cam_roll, cam_pitch = camera_in_imu(sim.rig, imu)
-        put('/truth/camera_imu', sc.start_stamp_ns, Vector3Stamped(
-            header=Header(stamp=stamp(sc.start_stamp_ns), frame_id='imu_link'),
-            vector=Vector3(x=cam_roll, y=cam_pitch, z=float(imu.clock_offset_s))))
+        put(
+            '/truth/camera_imu',
+            sc.start_stamp_ns,
+            Vector3Stamped(
+                header=Header(stamp=stamp(sc.start_stamp_ns), frame_id='imu_link'),
+                vector=Vector3(x=cam_roll, y=cam_pitch, z=float(imu.clock_offset_s)),
+            ),
+        )
         imu_index = 0
         for frame in sim.frames():
             t_ns = frame.stamp_ns
@@ -152,17 +184,31 @@ def write_sea_bag(sim: SeaSimulation, out: Path, imu: ImuParams, encoding: str =
             put('/stereo/right/camera_info', t_ns, camera_info_msg(sim.rig.camera_info('right'), right_h))
             disparity = np.round(frame.truth_disparity / DISPARITY_QUANTUM) * DISPARITY_QUANTUM
             put('/truth/disparity', t_ns, array_to_image(disparity.astype(np.float32), '32FC1', left_h))
-            put('/truth/occlusion', t_ns, array_to_image(frame.truth_occlusion.astype(np.uint8) * 255, 'mono8',
-                                                         left_h))
+            put('/truth/occlusion', t_ns, array_to_image(frame.truth_occlusion.astype(np.uint8) * 255, 'mono8', left_h))
             base_h = Header(stamp=stamp(t_ns), frame_id='base_link')
             put('/truth/waves', t_ns, truth_waves_msg(frame, base_h, sc.start_stamp_ns))
-            put('/truth/attitude', t_ns, Vector3Stamped(header=base_h, vector=Vector3(
-                x=float(frame.roll), y=float(frame.pitch), z=float(frame.yaw))))
+            put(
+                '/truth/attitude',
+                t_ns,
+                Vector3Stamped(
+                    header=base_h, vector=Vector3(x=float(frame.roll), y=float(frame.pitch), z=float(frame.yaw))
+                ),
+            )
             roll, pitch = camera_attitude(frame.R_world_optical)
             slope, intercept = frame.horizon
-            put('/truth/horizon', t_ns, HorizonLine(header=left_h, valid=True, slope=float(slope),
-                                                    intercept=float(intercept), roll=roll, pitch=pitch,
-                                                    confidence=1.0))
+            put(
+                '/truth/horizon',
+                t_ns,
+                HorizonLine(
+                    header=left_h,
+                    valid=True,
+                    slope=float(slope),
+                    intercept=float(intercept),
+                    roll=roll,
+                    pitch=pitch,
+                    confidence=1.0,
+                ),
+            )
             if progress and (frame.index % 10 == 0 or frame.index == sc.n_frames - 1):
                 print(f'wave sim: frame {frame.index + 1}/{sc.n_frames}', file=sys.stderr)
         while imu_index < len(meas.stamp_ns):

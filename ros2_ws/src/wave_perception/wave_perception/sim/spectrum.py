@@ -10,6 +10,7 @@ built by the "single summation" method: every component has its own frequency (r
 within its frequency bin) and its own direction (drawn from the spreading function), so
 the elevation at a point is Gaussian and does not repeat over long records.
 """
+
 from __future__ import annotations
 
 import math
@@ -27,8 +28,9 @@ def _check_positive(name: str, value: float) -> None:
         raise ValueError(f'{name} must be a positive finite number, got {value!r}')
 
 
-def jonswap(f: np.ndarray, hs: float, tp: float, gamma: float = 3.3,
-            sigma_a: float = 0.07, sigma_b: float = 0.09) -> np.ndarray:
+def jonswap(
+    f: np.ndarray, hs: float, tp: float, gamma: float = 3.3, sigma_a: float = 0.07, sigma_b: float = 0.09
+) -> np.ndarray:
     """JONSWAP variance density S(f) in m^2/Hz at frequencies f (Hz).
 
     Shape: f^-5 exp(-5/4 (fp/f)^4) gamma^r, r = exp(-(f - fp)^2 / (2 sigma^2 fp^2)),
@@ -46,7 +48,7 @@ def jonswap(f: np.ndarray, hs: float, tp: float, gamma: float = 3.3,
     # Normalise on a fine logarithmic grid that holds essentially all the variance.
     ff = np.geomspace(0.2 * fp, 40.0 * fp, 20000)
     m0_shape = np.trapezoid(_jonswap_shape(ff, fp, gamma, sigma_a, sigma_b), ff)
-    return out * (hs ** 2 / 16.0) / m0_shape
+    return out * (hs**2 / 16.0) / m0_shape
 
 
 def _jonswap_shape(f: np.ndarray, fp: float, gamma: float, sa: float, sb: float) -> np.ndarray:
@@ -55,8 +57,8 @@ def _jonswap_shape(f: np.ndarray, fp: float, gamma: float, sa: float, sb: float)
     pos = f > 0
     fq = f[pos]
     sigma = np.where(fq <= fp, sa, sb)
-    r = np.exp(-((fq - fp) ** 2) / (2.0 * sigma ** 2 * fp ** 2))
-    out[pos] = fq ** -5 * np.exp(-1.25 * (fp / fq) ** 4) * gamma ** r
+    r = np.exp(-((fq - fp) ** 2) / (2.0 * sigma**2 * fp**2))
+    out[pos] = fq**-5 * np.exp(-1.25 * (fp / fq) ** 4) * gamma**r
     return out
 
 
@@ -71,7 +73,7 @@ def wavenumber(omega: np.ndarray | float, depth: float = math.inf) -> np.ndarray
         raise ValueError('omega must be >= 0')
     if not (depth > 0):
         raise ValueError(f'depth must be > 0, got {depth!r}')
-    k_deep = omega ** 2 / G
+    k_deep = omega**2 / G
     if math.isinf(depth):
         return k_deep
     # Eckart (1952) start, then Newton on F(k) = g k tanh(k d) - omega^2.
@@ -80,8 +82,8 @@ def wavenumber(omega: np.ndarray | float, depth: float = math.inf) -> np.ndarray
     for _ in range(50):
         kd = k * depth
         th = np.tanh(kd)
-        fval = G * k * th - omega ** 2
-        dfdk = G * th + G * kd * (1.0 - th ** 2)
+        fval = G * k * th - omega**2
+        dfdk = G * th + G * kd * (1.0 - th**2)
         with np.errstate(divide='ignore', invalid='ignore'):
             step = np.where(dfdk > 0, fval / dfdk, 0.0)
         k = k - step
@@ -139,7 +141,7 @@ def spreading_exponent(spread_deg: float, model: str = 'cos2s_half') -> float:
         raise ValueError(f'directional spread must be in (0, 80) deg for a finite exponent, got {spread_deg!r}')
     target = math.radians(spread_deg)
     if model == 'cos2s_half':
-        return max(2.0 / target ** 2 - 1.0, 0.0)
+        return max(2.0 / target**2 - 1.0, 0.0)
     lo, hi = 1e-3, 5000.0
     if _spread_of_exponent(lo, model) < target:
         raise ValueError(f'directional spread {spread_deg} deg is wider than the {model} model allows')
@@ -152,8 +154,9 @@ def spreading_exponent(spread_deg: float, model: str = 'cos2s_half') -> float:
     return math.sqrt(lo * hi)
 
 
-def sample_directions(rng: np.random.Generator, n: int, mean_dir: float, spread_deg: float,
-                      model: str = 'cos2s_half') -> np.ndarray:
+def sample_directions(
+    rng: np.random.Generator, n: int, mean_dir: float, spread_deg: float, model: str = 'cos2s_half'
+) -> np.ndarray:
     """n wave directions (rad) drawn from the spreading function around mean_dir (rad).
 
     spread_deg == 0 gives long-crested waves (every direction = mean_dir). Stratified
@@ -213,7 +216,7 @@ class WaveComponents:
     @property
     def m0(self) -> float:
         """Variance of the elevation, m^2 (sum a^2 / 2)."""
-        return float(np.sum(self.amplitude ** 2) / 2.0)
+        return float(np.sum(self.amplitude**2) / 2.0)
 
     @property
     def hm0(self) -> float:
@@ -224,26 +227,46 @@ class WaveComponents:
         return len(self.amplitude)
 
     @staticmethod
-    def single(amplitude: float, wavelength: float, direction: float = 0.0, phase: float = 0.0,
-               depth: float = math.inf) -> 'WaveComponents':
+    def single(
+        amplitude: float, wavelength: float, direction: float = 0.0, phase: float = 0.0, depth: float = math.inf
+    ) -> 'WaveComponents':
         """One regular wave of given amplitude (m), wavelength (m), direction (rad), phase (rad)."""
         _check_positive('wavelength', wavelength)
         k = 2 * math.pi / wavelength
-        return WaveComponents(np.array([float(amplitude)]), np.array([k * math.cos(direction)]),
-                              np.array([k * math.sin(direction)]), np.atleast_1d(omega_from_k(k, depth)),
-                              np.array([float(phase)]))
+        return WaveComponents(
+            np.array([float(amplitude)]),
+            np.array([k * math.cos(direction)]),
+            np.array([k * math.sin(direction)]),
+            np.atleast_1d(omega_from_k(k, depth)),
+            np.array([float(phase)]),
+        )
 
     def concat(self, other: 'WaveComponents') -> 'WaveComponents':
         """Both component sets together."""
-        return WaveComponents(*(np.concatenate([getattr(self, n), getattr(other, n)])
-                                for n in ('amplitude', 'kx', 'ky', 'omega', 'phase')))
+        return WaveComponents(
+            *(
+                np.concatenate([getattr(self, n), getattr(other, n)])
+                for n in ('amplitude', 'kx', 'ky', 'omega', 'phase')
+            )
+        )
 
 
-def jonswap_components(hs: float, tp: float, *, gamma: float = 3.3, mean_dir: float = 0.0,
-                       spread_deg: float = 30.0, depth: float = math.inf, n: int = 96,
-                       rng: np.random.Generator | None = None, f_lo_factor: float = 0.5,
-                       f_hi_factor: float = 4.0, model: str = 'cos2s_half',
-                       sigma_a: float = 0.07, sigma_b: float = 0.09) -> WaveComponents:
+def jonswap_components(
+    hs: float,
+    tp: float,
+    *,
+    gamma: float = 3.3,
+    mean_dir: float = 0.0,
+    spread_deg: float = 30.0,
+    depth: float = math.inf,
+    n: int = 96,
+    rng: np.random.Generator | None = None,
+    f_lo_factor: float = 0.5,
+    f_hi_factor: float = 4.0,
+    model: str = 'cos2s_half',
+    sigma_a: float = 0.07,
+    sigma_b: float = 0.09,
+) -> WaveComponents:
     """Discretise a directional JONSWAP sea into n components.
 
     Frequencies: n equal bins between f_lo_factor/tp and f_hi_factor/tp, one component per bin
@@ -267,7 +290,7 @@ def jonswap_components(hs: float, tp: float, *, gamma: float = 3.3, mean_dir: fl
     s = jonswap(f, hs, tp, gamma, sigma_a, sigma_b)
     amp = np.sqrt(2.0 * s * df)
     if hs > 0:
-        amp *= (hs / 4.0) / math.sqrt(np.sum(amp ** 2) / 2.0)
+        amp *= (hs / 4.0) / math.sqrt(np.sum(amp**2) / 2.0)
     omega = 2 * math.pi * f
     k = wavenumber(omega, depth)
     theta = sample_directions(rng, n, mean_dir, spread_deg, model)
@@ -275,8 +298,26 @@ def jonswap_components(hs: float, tp: float, *, gamma: float = 3.3, mean_dir: fl
     return WaveComponents(amp, k * np.cos(theta), k * np.sin(theta), omega, phase)
 
 
-def swell_components(hs: float, tp: float, *, direction: float = 0.0, depth: float = math.inf,
-                     n: int = 16, gamma: float = 10.0, rng: np.random.Generator | None = None) -> WaveComponents:
+def swell_components(
+    hs: float,
+    tp: float,
+    *,
+    direction: float = 0.0,
+    depth: float = math.inf,
+    n: int = 16,
+    gamma: float = 10.0,
+    rng: np.random.Generator | None = None,
+) -> WaveComponents:
     """A long-crested swell: a narrow (gamma = 10) JONSWAP band, all components travelling along direction (rad)."""
-    return jonswap_components(hs, tp, gamma=gamma, mean_dir=direction, spread_deg=0.0, depth=depth, n=n,
-                              rng=rng, f_lo_factor=0.8, f_hi_factor=1.3)
+    return jonswap_components(
+        hs,
+        tp,
+        gamma=gamma,
+        mean_dir=direction,
+        spread_deg=0.0,
+        depth=depth,
+        n=n,
+        rng=rng,
+        f_lo_factor=0.8,
+        f_hi_factor=1.3,
+    )

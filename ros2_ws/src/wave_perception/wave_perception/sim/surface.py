@@ -17,6 +17,7 @@ time the crest's position along the line reaches the bow (distance 0). A crest t
 disappears (merges, or sinks below the mean level) first is "lost" (arrival_time = NaN).
 Ridges keep one id for their whole life, so the same wave has the same id in every frame.
 """
+
 from __future__ import annotations
 
 import math
@@ -51,7 +52,7 @@ class SeaSurface:
         k = np.hypot(self._kx, self._ky)
         with np.errstate(divide='ignore', invalid='ignore', over='ignore'):
             coth = 1.0 if math.isinf(depth) else 1.0 / np.tanh(np.maximum(k * depth, 1e-12))
-            self._xi_gain = np.where(k > 0, coth / np.where(k > 0, k, 1.0), 0.0)   # (coth kd) / k
+            self._xi_gain = np.where(k > 0, coth / np.where(k > 0, k, 1.0), 0.0)  # (coth kd) / k
 
     def __len__(self) -> int:
         return len(self._a)
@@ -68,8 +69,7 @@ class SeaSurface:
         step = max(1, _CHUNK // n)
         for s in range(0, xf.size, step):
             sl = slice(s, s + step)
-            ph = (np.outer(xf[sl], self._kx) + np.outer(yf[sl], self._ky)
-                  - np.outer(tf[sl], self._w) + self._ph)
+            ph = np.outer(xf[sl], self._kx) + np.outer(yf[sl], self._ky) - np.outer(tf[sl], self._w) + self._ph
             if what in ('eta', 'all'):
                 out[0, sl] = np.cos(ph) @ self._a
             if what in ('slope', 'all'):
@@ -90,8 +90,7 @@ class SeaSurface:
     def horizontal_displacement(self, x, y, t) -> tuple[np.ndarray, np.ndarray]:
         """(xi_x, xi_y) m: linear horizontal displacement of the surface particle at x, y, t from its mean position."""
         x, y, t = np.broadcast_arrays(np.asarray(x, float), np.asarray(y, float), np.asarray(t, float))
-        ph = (np.multiply.outer(x, self._kx) + np.multiply.outer(y, self._ky)
-              - np.multiply.outer(t, self._w) + self._ph)
+        ph = np.multiply.outer(x, self._kx) + np.multiply.outer(y, self._ky) - np.multiply.outer(t, self._w) + self._ph
         s = np.sin(ph)
         g = self._a * self._xi_gain
         return -(s @ (g * self._kx)), -(s @ (g * self._ky))
@@ -103,8 +102,16 @@ class SeaSurface:
         return n / np.linalg.norm(n, axis=-1, keepdims=True)
 
     # ---------------------------------------------------------------- separable grids
-    def grid(self, origin: tuple[float, float], yaw: float, xs: np.ndarray, ys: np.ndarray, t: float,
-             slopes: bool = True, displacement: bool = False) -> tuple:
+    def grid(
+        self,
+        origin: tuple[float, float],
+        yaw: float,
+        xs: np.ndarray,
+        ys: np.ndarray,
+        t: float,
+        slopes: bool = True,
+        displacement: bool = False,
+    ) -> tuple:
         """eta (and its slopes along the local axes) on a rotated tensor grid, shape (len(ys), len(xs)).
 
         Grid point (i, j) is origin + xs[j] * e_fwd + ys[i] * e_left with e_fwd = (cos yaw, sin yaw),
@@ -117,12 +124,12 @@ class SeaSurface:
         xs = np.asarray(xs, float)
         ys = np.asarray(ys, float)
         cy, sy = math.cos(yaw), math.sin(yaw)
-        kf = self._kx * cy + self._ky * sy       # wavenumber along e_fwd
-        kl = -self._kx * sy + self._ky * cy      # along e_left
+        kf = self._kx * cy + self._ky * sy  # wavenumber along e_fwd
+        kl = -self._kx * sy + self._ky * cy  # along e_left
         c0 = self._kx * origin[0] + self._ky * origin[1] - self._w * t + self._ph
         amp = (self._a * np.exp(1j * c0)).astype(np.complex64)
-        ex = np.exp(1j * np.outer(kf, xs)).astype(np.complex64)    # (N, nx)
-        ey = np.exp(1j * np.outer(ys, kl)).astype(np.complex64)    # (ny, N)
+        ex = np.exp(1j * np.outer(kf, xs)).astype(np.complex64)  # (N, nx)
+        ey = np.exp(1j * np.outer(ys, kl)).astype(np.complex64)  # (ny, N)
         if not slopes:
             return np.real(ey @ (amp[:, None] * ex)).astype(np.float32), None, None
         ny, nx = len(ys), len(xs)
@@ -136,19 +143,20 @@ class SeaSurface:
         left = np.empty((len(gains) * ny, 2 * len(kf)), np.float32)
         for b, g in enumerate(gains):
             blk = ey * (amp * g.astype(np.complex64))
-            left[b * ny:(b + 1) * ny, :len(kf)] = blk.real
-            left[b * ny:(b + 1) * ny, len(kf):] = -blk.imag
-        right = np.concatenate([ex.real, ex.imag], axis=0)             # (2N, nx) float32
+            left[b * ny : (b + 1) * ny, : len(kf)] = blk.real
+            left[b * ny : (b + 1) * ny, len(kf) :] = -blk.imag
+        right = np.concatenate([ex.real, ex.imag], axis=0)  # (2N, nx) float32
         prod = np.empty((left.shape[0], nx), np.float32)
         _kernels.matmul_f32(left, right, prod)
-        fields = [prod[b * ny:(b + 1) * ny] for b in range(len(gains))]   # eta, d/dx_local, d/dy_local, [xi_f, xi_l]
+        fields = [prod[b * ny : (b + 1) * ny] for b in range(len(gains))]  # eta, d/dx_local, d/dy_local, [xi_f, xi_l]
         eta, dy, dx = fields[0], fields[1], fields[2]
         if displacement:
             return eta, dx, dy, fields[3], fields[4]
         return eta, dx, dy
 
-    def line_field(self, origin: tuple[float, float], direction: float, speed: float,
-                   s: np.ndarray, t: np.ndarray) -> np.ndarray:
+    def line_field(
+        self, origin: tuple[float, float], direction: float, speed: float, s: np.ndarray, t: np.ndarray
+    ) -> np.ndarray:
         """eta (m) along a line moving with constant velocity, shape (len(t), len(s)).
 
         Point (i, j) is origin + (s[j] + speed * t[i]) * (cos direction, sin direction) at time t[i]:
@@ -159,7 +167,7 @@ class SeaSurface:
         kd = self._kx * math.cos(direction) + self._ky * math.sin(direction)
         c0 = self._kx * origin[0] + self._ky * origin[1] + self._ph
         amp = self._a * np.exp(1j * c0)
-        es = np.exp(1j * np.outer(kd, s)).astype(np.complex64)                   # (N, ns)
+        es = np.exp(1j * np.outer(kd, s)).astype(np.complex64)  # (N, ns)
         et = np.exp(1j * np.outer(t, kd * speed - self._w)).astype(np.complex64)  # (nt, N)
         return np.real((et * amp.astype(np.complex64)) @ es).astype(np.float32)
 
@@ -193,9 +201,20 @@ class CentrelineCrests:
     a window reuse it, so ids and arrival times are consistent across frames.
     """
 
-    def __init__(self, surface: SeaSurface, bow_xy0: tuple[float, float], heading: float, speed: float,
-                 threshold: float, look_ahead: float, dx: float, dt: float = 0.05,
-                 window: float = 40.0, max_wave_speed: float = 30.0, smooth_length: float = 0.0) -> None:
+    def __init__(
+        self,
+        surface: SeaSurface,
+        bow_xy0: tuple[float, float],
+        heading: float,
+        speed: float,
+        threshold: float,
+        look_ahead: float,
+        dx: float,
+        dt: float = 0.05,
+        window: float = 40.0,
+        max_wave_speed: float = 30.0,
+        smooth_length: float = 0.0,
+    ) -> None:
         if threshold <= 0:
             raise ValueError(f'crest threshold must be > 0 m, got {threshold!r}')
         if not smooth_length >= 0:
@@ -237,7 +256,7 @@ class CentrelineCrests:
         raw = self.surface.line_field(self.bow0, self.heading, self.speed, s_pad, ts)
         if pad:
             eta = gaussian_filter1d(raw, sig, axis=1, mode='nearest')[:, pad:-pad]
-            peak = maximum_filter1d(raw, 2 * int(round(sig)) + 1, axis=1)[:, pad:-pad]   # raw crest near each point
+            peak = maximum_filter1d(raw, 2 * int(round(sig)) + 1, axis=1)[:, pad:-pad]  # raw crest near each point
         else:
             eta = peak = raw
         # Local maxima along s above the threshold, refined by a parabola through 3 samples.
@@ -316,7 +335,7 @@ class CentrelineCrests:
             cs = float((p - pos_rows[i + 1][nxt[0]]) / self.dt) if len(nxt) else math.nan
             row = eta[i]
             j0 = int(np.clip(np.searchsorted(s, p), 2, len(s) - 3))
-            j = j0 - 2 + int(np.argmax(row[j0 - 2:j0 + 3]))    # the grid maximum of this crest
+            j = j0 - 2 + int(np.argmax(row[j0 - 2 : j0 + 3]))  # the grid maximum of this crest
             lo = j
             while lo > 0 and row[lo - 1] <= row[lo]:
                 lo -= 1
@@ -325,8 +344,17 @@ class CentrelineCrests:
                 hi += 1
             # a trough cut off by the end of the line does not count
             troughs = [row[x] for x in (lo, hi) if 0 < x < len(row) - 1]
-            height = float(row[j] - np.mean(troughs)) if troughs else math.nan   # wave-scale profile
+            height = float(row[j] - np.mean(troughs)) if troughs else math.nan  # wave-scale profile
             arr = arrival.get(int(rid), math.nan)
-            out.append(TruthWave(int(rid), float(p), float(v), height, float(arr),
-                                 float(arr - t) if np.isfinite(arr) else math.nan, cs))
+            out.append(
+                TruthWave(
+                    int(rid),
+                    float(p),
+                    float(v),
+                    height,
+                    float(arr),
+                    float(arr - t) if np.isfinite(arr) else math.nan,
+                    cs,
+                )
+            )
         return sorted(out, key=lambda w: w.range)

@@ -46,6 +46,7 @@ whole frame instead (slower; drawn from a bank of three full-frame noise
 fields, so frames two apart can share their noise).  Outside the patches the
 'patches' mode keeps the fixed noise pattern of the background.
 """
+
 from __future__ import annotations
 
 import math
@@ -129,40 +130,47 @@ class TankScenario:
 
     def validate(self) -> None:
         """Raise ValueError naming the first impossible value."""
+
         def pos(name: str) -> None:
             v = getattr(self, name)
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise ValueError(f'TankScenario.{name} must be a positive number, got {v!r}')
-        for name in ('depth_m', 'tp_s', 'marker_diameter_m', 'camera_height_m',
-                     'baseline_m', 'focal_px', 'fps', 'duration_s'):
+
+        for name in (
+            'depth_m',
+            'tp_s',
+            'marker_diameter_m',
+            'camera_height_m',
+            'baseline_m',
+            'focal_px',
+            'fps',
+            'duration_s',
+        ):
             pos(name)
         if not (math.isfinite(self.hs_m) and self.hs_m >= 0):
             raise ValueError(f'TankScenario.hs_m must be >= 0, got {self.hs_m!r}')
         if self.hs_m > 0.6 * self.depth_m:
-            raise ValueError(f'TankScenario.hs_m {self.hs_m} m breaks in depth '
-                             f'{self.depth_m} m (limit 0.6 h)')
+            raise ValueError(f'TankScenario.hs_m {self.hs_m} m breaks in depth {self.depth_m} m (limit 0.6 h)')
         if self.hs_m > 0:
             lp = 2 * math.pi / float(wavenumber(1.0 / self.tp_s, self.depth_m))
             if self.hs_m / lp > 1.0 / 7.0:
-                raise ValueError(f'TankScenario: steepness Hs/Lp = {self.hs_m / lp:.3f} '
-                                 'exceeds the breaking limit 1/7')
+                raise ValueError(f'TankScenario: steepness Hs/Lp = {self.hs_m / lp:.3f} exceeds the breaking limit 1/7')
         if not (self.gamma >= 1.0 and math.isfinite(self.gamma)):
             raise ValueError(f'TankScenario.gamma must be >= 1, got {self.gamma!r}')
         if not (isinstance(self.n_components, int) and self.n_components >= 1):
-            raise ValueError(f'TankScenario.n_components must be an int >= 1, '
-                             f'got {self.n_components!r}')
+            raise ValueError(f'TankScenario.n_components must be an int >= 1, got {self.n_components!r}')
         if not (0 < self.f_low_factor < 1 < self.f_high_factor):
             raise ValueError('TankScenario: need 0 < f_low_factor < 1 < f_high_factor')
         if not (0 <= self.marker_center_height_m < self.marker_diameter_m / 2 + 1e-12):
-            raise ValueError('TankScenario.marker_center_height_m must lie in '
-                             '[0, marker radius]')
+            raise ValueError('TankScenario.marker_center_height_m must lie in [0, marker radius]')
         if not self.row_distances_m or not self.column_offsets_m:
             raise ValueError('TankScenario: the marker grid needs at least one row and column')
         if any(not (d > 0) for d in self.row_distances_m):
             raise ValueError('TankScenario.row_distances_m must all be > 0 (in front of the cameras)')
         if not (0 <= self.probe_marker < self.n_markers):
-            raise ValueError(f'TankScenario.probe_marker {self.probe_marker} is not a '
-                             f'marker index (0..{self.n_markers - 1})')
+            raise ValueError(
+                f'TankScenario.probe_marker {self.probe_marker} is not a marker index (0..{self.n_markers - 1})'
+            )
         for name in ('width', 'height'):
             v = getattr(self, name)
             if not (isinstance(v, int) and v >= 16):
@@ -170,16 +178,16 @@ class TankScenario:
         if not (self.noise_sigma >= 0):
             raise ValueError(f'TankScenario.noise_sigma must be >= 0, got {self.noise_sigma!r}')
         if self.temporal_noise not in ('patches', 'full'):
-            raise ValueError("TankScenario.temporal_noise must be 'patches' or 'full', "
-                             f'got {self.temporal_noise!r}')
+            raise ValueError(f"TankScenario.temporal_noise must be 'patches' or 'full', got {self.temporal_noise!r}")
         for name in ('glint_rate', 'red_glint_rate'):
             v = getattr(self, name)
             if not (v >= 0):
                 raise ValueError(f'TankScenario.{name} must be >= 0, got {v!r}')
         for h in self.hidden:
             if len(h) != 3 or not (0 <= int(h[0]) < self.n_markers) or not (h[2] >= h[1]):
-                raise ValueError(f'TankScenario.hidden entry {h!r} must be '
-                                 '(marker index, t_start, t_end) with t_end >= t_start')
+                raise ValueError(
+                    f'TankScenario.hidden entry {h!r} must be (marker index, t_start, t_end) with t_end >= t_start'
+                )
         if self.pitch_deg is not None and not (0 < self.pitch_deg < 90):
             raise ValueError(f'TankScenario.pitch_deg must be in (0, 90), got {self.pitch_deg!r}')
         # Every marker must be in front of both cameras and inside both images.
@@ -190,10 +198,12 @@ class TankScenario:
                 raise ValueError('TankScenario: a marker is behind a camera')
             w, h = self.image_size
             m = 0.06 * min(w, h)
-            bad = ((uv[:, 0] < m) | (uv[:, 0] > w - 1 - m) | (uv[:, 1] < m) | (uv[:, 1] > h - 1 - m))
+            bad = (uv[:, 0] < m) | (uv[:, 0] > w - 1 - m) | (uv[:, 1] < m) | (uv[:, 1] > h - 1 - m)
             if np.any(bad):
-                raise ValueError(f'TankScenario: marker(s) {list(np.flatnonzero(bad) + 1)} '
-                                 'fall outside the image; change the grid or the camera')
+                raise ValueError(
+                    f'TankScenario: marker(s) {list(np.flatnonzero(bad) + 1)} '
+                    'fall outside the image; change the grid or the camera'
+                )
 
     @property
     def n_markers(self) -> int:
@@ -242,8 +252,7 @@ class _Geometry:
         w, h = sc.image_size
         f = sc.fx
         self.K = np.array([[f, 0.0, (w - 1) / 2.0], [0.0, f, (h - 1) / 2.0], [0.0, 0.0, 1.0]])
-        self.P = [np.hstack([self.K, np.zeros((3, 1))]),
-                  np.hstack([self.K, np.array([[-f * B], [0.0], [0.0]])])]
+        self.P = [np.hstack([self.K, np.zeros((3, 1))]), np.hstack([self.K, np.array([[-f * B], [0.0], [0.0]])])]
 
     def anchors_xy(self) -> np.ndarray:
         """(n, 2) mooring points in the lab xy plane, seed order M1..M9."""
@@ -306,11 +315,11 @@ class TankTruth:
     """Truth time series of a run (no rendering).  Shapes: t (n,), per marker (n, m)."""
 
     t: np.ndarray
-    marker_xyz: np.ndarray        # (n, m, 3) m, lab
-    marker_eta: np.ndarray        # (n, m) m, Lagrangian (at the moving marker)
+    marker_xyz: np.ndarray  # (n, m, 3) m, lab
+    marker_eta: np.ndarray  # (n, m) m, Lagrangian (at the moving marker)
     marker_eta_euler: np.ndarray  # (n, m) m, at the fixed mooring points
-    probe_eta: np.ndarray         # (n,) m
-    probe_xy: np.ndarray          # (2,) m
+    probe_eta: np.ndarray  # (n,) m
+    probe_xy: np.ndarray  # (2,) m
 
 
 _BG_CACHE: dict[tuple, tuple[np.ndarray, np.ndarray]] = {}
@@ -330,8 +339,7 @@ class TankSimulation:
         rng = np.random.default_rng(scenario.seed)
         self._init_waves(rng)
         self.anchors_xy = self.geom.anchors_xy()
-        self.probe_xy = self.anchors_xy[scenario.probe_marker] + np.asarray(
-            scenario.probe_offset_m, dtype=float)
+        self.probe_xy = self.anchors_xy[scenario.probe_marker] + np.asarray(scenario.probe_offset_m, dtype=float)
         self._render_rng = np.random.default_rng([scenario.seed, 1])  # reset by frames()
         self._bg: list[np.ndarray] | None = None
 
@@ -364,7 +372,7 @@ class TankSimulation:
         xy = np.asarray(xy, dtype=float)
         s = xy @ self.dir
         t = np.asarray(t, dtype=float)
-        theta = (s[..., None] * self.k - np.expand_dims(t, -1) * self.omega + self.phase)
+        theta = s[..., None] * self.k - np.expand_dims(t, -1) * self.omega + self.phase
         return np.cos(theta) @ self.amp
 
     def marker_positions(self, t: float | np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -374,10 +382,10 @@ class TankSimulation:
         the marker rides on, then the exact linear surface at that point.
         """
         t = np.asarray(t, dtype=float)
-        s0 = self.anchors_xy @ self.dir                      # (m,)
+        s0 = self.anchors_xy @ self.dir  # (m,)
         theta = s0[:, None] * self.k - t[..., None, None] * self.omega + self.phase
         if self.sc.lagrangian:
-            xi = -(np.sin(theta) @ (self.amp * self.coth))     # (..., m)
+            xi = -(np.sin(theta) @ (self.amp * self.coth))  # (..., m)
         else:
             xi = np.zeros(theta.shape[:-1])
         xy = self.anchors_xy + xi[..., None] * self.dir
@@ -394,23 +402,24 @@ class TankSimulation:
         xyz = np.empty((n, m, 3))
         eta = np.empty((n, m))
         for lo in range(0, n, 2048):  # chunks bound the (n, m, N) phase array
-            tt = t[lo:lo + 2048]
+            tt = t[lo : lo + 2048]
             xy, e = self.marker_positions(tt)
-            xyz[lo:lo + len(tt), :, :2] = xy
-            xyz[lo:lo + len(tt), :, 2] = e + self.sc.marker_center_height_m
-            eta[lo:lo + len(tt)] = e
+            xyz[lo : lo + len(tt), :, :2] = xy
+            xyz[lo : lo + len(tt), :, 2] = e + self.sc.marker_center_height_m
+            eta[lo : lo + len(tt)] = e
         euler = np.empty((n, m))
         probe = np.empty(n)
         for lo in range(0, n, 2048):
-            tt = t[lo:lo + 2048]
-            euler[lo:lo + len(tt)] = self.elevation(self.anchors_xy[None], tt[:, None])
-            probe[lo:lo + len(tt)] = self.elevation(self.probe_xy, tt)
-        return TankTruth(t=t, marker_xyz=xyz, marker_eta=eta, marker_eta_euler=euler,
-                         probe_eta=probe, probe_xy=self.probe_xy.copy())
+            tt = t[lo : lo + 2048]
+            euler[lo : lo + len(tt)] = self.elevation(self.anchors_xy[None], tt[:, None])
+            probe[lo : lo + len(tt)] = self.elevation(self.probe_xy, tt)
+        return TankTruth(
+            t=t, marker_xyz=xyz, marker_eta=eta, marker_eta_euler=euler, probe_eta=probe, probe_xy=self.probe_xy.copy()
+        )
 
     def mean_level_rise(self) -> float:
         """Theoretical Lagrangian mean-level rise sum a^2 k coth(kh) / 2 (m)."""
-        return float(0.5 * np.sum(self.amp ** 2 * self.k * self.coth))
+        return float(0.5 * np.sum(self.amp**2 * self.k * self.coth))
 
     # -------------------------------------------------------------- rendering
     def _background(self, cam: int) -> np.ndarray:
@@ -439,8 +448,9 @@ class TankSimulation:
         for _ in range(6):
             kk = rng.uniform(15.0, 40.0)
             a = rng.uniform(0, np.pi)
-            tex += np.cos(np.float32(kk * math.cos(a)) * px + np.float32(kk * math.sin(a)) * py
-                          + np.float32(rng.uniform(0, 6.3)))
+            tex += np.cos(
+                np.float32(kk * math.cos(a)) * px + np.float32(kk * math.sin(a)) * py + np.float32(rng.uniform(0, 6.3))
+            )
         tex /= 6.0
         fres = np.clip((dist - 7.0) / 35.0, 0.0, 1.0)
         base = np.array([18.0, 32.0, 42.0], dtype=np.float32)
@@ -457,13 +467,10 @@ class TankSimulation:
             va, vb = max(int(cv - 4 * sv), 0), min(int(cv + 4 * sv) + 1, h)
             if ub <= ua or vb <= va:
                 continue
-            gauss = np.exp(-0.5 * (((u[ua:ub] - cu) / su) ** 2
-                                   + ((v[va:vb] - cv) / sv) ** 2))
-            img[va:vb, ua:ub] += (200.0 * gauss)[..., None] * np.array(
-                [1.0, 0.97, 0.9], dtype=np.float32)
+            gauss = np.exp(-0.5 * (((u[ua:ub] - cu) / su) ** 2 + ((v[va:vb] - cv) / sv) ** 2))
+            img[va:vb, ua:ub] += (200.0 * gauss)[..., None] * np.array([1.0, 0.97, 0.9], dtype=np.float32)
         if sc.noise_sigma > 0:
-            img += (rng.standard_normal(img.shape, dtype=np.float32)
-                    * np.float32(sc.noise_sigma))
+            img += rng.standard_normal(img.shape, dtype=np.float32) * np.float32(sc.noise_sigma)
         return np.clip(img, 0, 255).astype(np.uint8)
 
     def _ensure_background(self) -> None:
@@ -471,8 +478,7 @@ class TankSimulation:
             sc = self.sc
             # The static background depends only on the rig and the seed:
             # runs that share them (still + wave recording) share it.
-            key = (sc.image_size, sc.fx, sc.pitch_rad, sc.camera_height_m, sc.baseline_m,
-                   sc.seed, sc.noise_sigma)
+            key = (sc.image_size, sc.fx, sc.pitch_rad, sc.camera_height_m, sc.baseline_m, sc.seed, sc.noise_sigma)
             if key not in _BG_CACHE:
                 if len(_BG_CACHE) >= 4:
                     _BG_CACHE.pop(next(iter(_BG_CACHE)))
@@ -483,15 +489,13 @@ class TankSimulation:
             self._bg = list(_BG_CACHE[key])  # read-only: frames() copies them
             rng = np.random.default_rng([self.sc.seed, 3])
             # Noise bank: random windows of it give fresh per-frame noise cheaply.
-            self._noise = rng.normal(0.0, max(self.sc.noise_sigma, 1e-6),
-                                     (256, 256, 3)).astype(np.int16)
+            self._noise = rng.normal(0.0, max(self.sc.noise_sigma, 1e-6), (256, 256, 3)).astype(np.int16)
             if self.sc.temporal_noise == 'full':
                 w, h = self.sc.image_size
                 self._full_noise = []
                 for _ in range(3):
                     n = rng.normal(0.0, max(self.sc.noise_sigma, 1e-6), (h, w, 3))
-                    self._full_noise.append((np.clip(n, 0, 255).astype(np.uint8),
-                                             np.clip(-n, 0, 255).astype(np.uint8)))
+                    self._full_noise.append((np.clip(n, 0, 255).astype(np.uint8), np.clip(-n, 0, 255).astype(np.uint8)))
 
     def _noise_patch(self, ph: int, pw: int) -> np.ndarray:
         nb = self._noise
@@ -499,7 +503,7 @@ class TankSimulation:
         r = self._render_rng
         y0 = int(r.integers(0, nb.shape[0] - ph + 1))
         x0 = int(r.integers(0, nb.shape[1] - pw + 1))
-        return nb[y0:y0 + ph, x0:x0 + pw]
+        return nb[y0 : y0 + ph, x0 : x0 + pw]
 
     def _occlusion_z(self, xy: np.ndarray, z_centre: np.ndarray, t: float) -> np.ndarray:
         """Lab height (m) below which each marker is hidden from the cameras.
@@ -509,17 +513,18 @@ class TankSimulation:
         eta(p - s d) - s * tan(depression).  s = 0 is the waterline.
         """
         s = np.linspace(0.0, 0.6, 13)
-        to_cam = -xy / np.linalg.norm(xy, axis=1, keepdims=True)   # cameras near (0, 0)
+        to_cam = -xy / np.linalg.norm(xy, axis=1, keepdims=True)  # cameras near (0, 0)
         pts = xy[:, None, :] + s[None, :, None] * to_cam[:, None, :]
-        eta = self.elevation(pts, t)                                 # (m, 13)
+        eta = self.elevation(pts, t)  # (m, 13)
         slope = (self.sc.camera_height_m - z_centre) / np.linalg.norm(xy, axis=1)
         zc = eta - s[None, :] * slope[:, None]
         if not self.sc.occlusion:
             return eta[:, 0]
         return zc.max(axis=1)
 
-    def _draw_marker(self, img: np.ndarray, u: float, v: float, r: float, v_clip: float,
-                     light: np.ndarray, reflection: bool) -> None:
+    def _draw_marker(
+        self, img: np.ndarray, u: float, v: float, r: float, v_clip: float, light: np.ndarray, reflection: bool
+    ) -> None:
         """Shaded, anti-aliased sphere of radius r px at (u, v), hidden below v_clip."""
         h, w = img.shape[:2]
         m = int(math.ceil(r)) + 2
@@ -558,8 +563,7 @@ class TankSimulation:
                 o2 = p2 * (1 - c2[..., None]) + albedo * 0.8 * c2[..., None]
                 img[ry0:ry1, x0:x1] = np.clip(o2, 0, 255).astype(np.uint8)
 
-    def _draw_spot(self, img: np.ndarray, u: float, v: float, r: float,
-                   colour: np.ndarray) -> None:
+    def _draw_spot(self, img: np.ndarray, u: float, v: float, r: float, colour: np.ndarray) -> None:
         """Additive Gaussian spot (glint) of 1-sigma radius r px."""
         h, w = img.shape[:2]
         m = int(math.ceil(2.5 * r)) + 1
@@ -573,8 +577,9 @@ class TankSimulation:
         p = img[y0:y1, x0:x1].astype(np.float32) + gs[..., None] * colour
         img[y0:y1, x0:x1] = np.clip(p, 0, 255).astype(np.uint8)
 
-    def frames(self, n_frames: int | None = None, copy: bool = True,
-               markers: list[int] | None = None) -> Iterator[TankFrame]:
+    def frames(
+        self, n_frames: int | None = None, copy: bool = True, markers: list[int] | None = None
+    ) -> Iterator[TankFrame]:
         """Yield the run's frames in order.
 
         copy=False yields views of two internal buffers that the next frame
@@ -608,7 +613,7 @@ class TankSimulation:
             xy, eta = self.marker_positions(np.array(t))
             xyz = np.column_stack([xy, eta + sc.marker_center_height_m])
             visible = np.ones(len(xy), dtype=bool)
-            for (mi, t0, t1) in sc.hidden:
+            for mi, t0, t1 in sc.hidden:
                 if t0 <= t <= t1:
                     visible[int(mi)] = False
             zocc = np.full(m_all, np.nan)
@@ -622,7 +627,7 @@ class TankSimulation:
                     img += np.minimum(pos, 255 - img)
                     img -= np.minimum(neg, img)
                 else:
-                    for (y0, y1, x0, x1) in dirty[cam]:
+                    for y0, y1, x0, x1 in dirty[cam]:
                         img[y0:y1, x0:x1] = self._bg[cam][y0:y1, x0:x1]
                 uv, zc = g.project(cam, xyz)
                 clip_pts = xyz.copy()
@@ -655,28 +660,43 @@ class TankSimulation:
                     for _ in range(rr.poisson(sc.glint_rate)):
                         gu = u + rr.uniform(-0.8, 0.8) * box
                         gv = v + rr.uniform(-0.8, 0.8) * box
-                        self._draw_spot(img, gu, gv, rr.uniform(0.6, 1.8) * scale * 1.5,
-                                        np.array([230.0, 225.0, 215.0]) * rr.uniform(0.5, 1.0))
+                        self._draw_spot(
+                            img,
+                            gu,
+                            gv,
+                            rr.uniform(0.6, 1.8) * scale * 1.5,
+                            np.array([230.0, 225.0, 215.0]) * rr.uniform(0.5, 1.0),
+                        )
                     # Tiny red glints (marker light on ripple facets): 1-2 px.
                     for _ in range(rr.poisson(sc.red_glint_rate)):
                         gu = u + rr.uniform(-0.7, 0.7) * box
                         gv = v + rr.uniform(0.3, 0.8) * box
-                        self._draw_spot(img, gu, gv, 0.5,
-                                        np.array([170.0, 10.0, 5.0]) * rr.uniform(0.6, 1.0))
+                        self._draw_spot(img, gu, gv, 0.5, np.array([170.0, 10.0, 5.0]) * rr.uniform(0.6, 1.0))
                 for j in sel:
                     if visible[j]:
                         u, v = uv[j]
-                        self._draw_marker(img, u, v, r_px[j], uvc[j, 1], light,
-                                          sc.reflections)
+                        self._draw_marker(img, u, v, r_px[j], uvc[j, 1], light, sc.reflections)
             left, right = (bufs[0].copy(), bufs[1].copy()) if copy else (bufs[0], bufs[1])
             yield TankFrame(
-                index=i, stamp_ns=int(sc.start_ns + round(i * 1e9 / sc.fps)), t=t,
-                left=left, right=right, K_left=g.K.copy(), P_left=g.P[0].copy(),
-                K_right=g.K.copy(), P_right=g.P[1].copy(), marker_xyz=xyz,
-                marker_eta=eta.copy(), marker_eta_euler=self.elevation(self.anchors_xy, t),
-                probe_xy=self.probe_xy.copy(), probe_eta=float(self.elevation(self.probe_xy, t)),
-                marker_uv_left=uvs[0], marker_uv_right=uvs[1], marker_radius_px=radii[0],
-                visible=visible)
+                index=i,
+                stamp_ns=int(sc.start_ns + round(i * 1e9 / sc.fps)),
+                t=t,
+                left=left,
+                right=right,
+                K_left=g.K.copy(),
+                P_left=g.P[0].copy(),
+                K_right=g.K.copy(),
+                P_right=g.P[1].copy(),
+                marker_xyz=xyz,
+                marker_eta=eta.copy(),
+                marker_eta_euler=self.elevation(self.anchors_xy, t),
+                probe_xy=self.probe_xy.copy(),
+                probe_eta=float(self.elevation(self.probe_xy, t)),
+                marker_uv_left=uvs[0],
+                marker_uv_right=uvs[1],
+                marker_radius_px=radii[0],
+                visible=visible,
+            )
 
 
 def benchmark(n_frames: int = 30, small: bool = False) -> dict[str, float]:
@@ -690,5 +710,4 @@ def benchmark(n_frames: int = 30, small: bool = False) -> dict[str, float]:
         pass
     t2 = time.perf_counter()
     w, h = sc.image_size
-    return {'fps': n_frames / max(t2 - t1, 1e-9), 'width': float(w), 'height': float(h),
-            'setup_s': t1 - t0}
+    return {'fps': n_frames / max(t2 - t1, 1e-9), 'width': float(w), 'height': float(h), 'setup_s': t1 - t0}

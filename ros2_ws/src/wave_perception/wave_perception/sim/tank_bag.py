@@ -10,6 +10,7 @@ Topics (bag time = capture stamp):
 The run starts with ``still_s`` seconds of still water (the recording a lab makes before the
 wavemaker starts, from which the gauge node fits the still-water plane), then the waves.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -28,21 +29,26 @@ from wave_perception.ros.images import array_to_image, camera_info_msg
 from wave_perception.sim.tank import TankScenario, TankSimulation
 from wave_perception.ros.messages import time_from_ns as stamp
 
-TANK_TOPICS = (('/tank/left/image_raw', 'sensor_msgs/msg/Image'), ('/tank/right/image_raw', 'sensor_msgs/msg/Image'),
-               ('/tank/left/camera_info', 'sensor_msgs/msg/CameraInfo'),
-               ('/tank/right/camera_info', 'sensor_msgs/msg/CameraInfo'))
+TANK_TOPICS = (
+    ('/tank/left/image_raw', 'sensor_msgs/msg/Image'),
+    ('/tank/right/image_raw', 'sensor_msgs/msg/Image'),
+    ('/tank/left/camera_info', 'sensor_msgs/msg/CameraInfo'),
+    ('/tank/right/camera_info', 'sensor_msgs/msg/CameraInfo'),
+)
 
 
 def _calibration(frame, which: str, frame_id: str) -> CameraCalibration:
     K = frame.K_left if which == 'left' else frame.K_right
     P = frame.P_left if which == 'left' else frame.P_right
     h, w = frame.left.shape[:2]
-    return CameraCalibration(w, h, np.asarray(K, float), np.zeros(5), np.eye(3), np.asarray(P, float),
-                             camera_name=frame_id)
+    return CameraCalibration(
+        w, h, np.asarray(K, float), np.zeros(5), np.eye(3), np.asarray(P, float), camera_name=frame_id
+    )
 
 
-def write_tank_bag(scenario: TankScenario, out: Path, still_s: float = 1.0, compact: bool = True,
-                   progress: bool = True) -> dict[str, int]:
+def write_tank_bag(
+    scenario: TankScenario, out: Path, still_s: float = 1.0, compact: bool = True, progress: bool = True
+) -> dict[str, int]:
     """Render ``still_s`` s of still water then the scenario into the bag ``out``; topic counts."""
     if still_s < 0:
         raise ValueError(f'still must be >= 0 s, got {still_s}')
@@ -68,22 +74,46 @@ def write_tank_bag(scenario: TankScenario, out: Path, still_s: float = 1.0, comp
                 th = Header(stamp=stamp(t_ns), frame_id='tank')
                 bag.write('/tank/left/image_raw', t_ns, serialize_message(array_to_image(frame.left, 'rgb8', lh)))
                 bag.write('/tank/right/image_raw', t_ns, serialize_message(array_to_image(frame.right, 'rgb8', rh)))
-                bag.write('/tank/left/camera_info', t_ns,
-                          serialize_message(camera_info_msg(_calibration(frame, 'left', lh.frame_id).camera_info(), lh)))
-                bag.write('/tank/right/camera_info', t_ns,
-                          serialize_message(camera_info_msg(_calibration(frame, 'right', rh.frame_id).camera_info(), rh)))
+                bag.write(
+                    '/tank/left/camera_info',
+                    t_ns,
+                    serialize_message(camera_info_msg(_calibration(frame, 'left', lh.frame_id).camera_info(), lh)),
+                )
+                bag.write(
+                    '/tank/right/camera_info',
+                    t_ns,
+                    serialize_message(camera_info_msg(_calibration(frame, 'right', rh.frame_id).camera_info(), rh)),
+                )
                 truth = MarkerArray(header=th)
                 for i, (xyz, eta) in enumerate(zip(frame.marker_xyz, frame.marker_eta)):
-                    truth.markers.append(MarkerObservation(
-                        name=f'M{i + 1}', status=MarkerObservation.STATUS_MEASURED if frame.visible[i]
-                        else MarkerObservation.STATUS_LOST, position=Point(x=float(xyz[0]), y=float(xyz[1]),
-                                                                         z=float(xyz[2])),
-                        elevation=float(eta), u_left=float(frame.marker_uv_left[i, 0]),
-                        v_left=float(frame.marker_uv_left[i, 1]), u_right=float(frame.marker_uv_right[i, 0]),
-                        v_right=float(frame.marker_uv_right[i, 1]), radius_px=float(frame.marker_radius_px[i])))
+                    truth.markers.append(
+                        MarkerObservation(
+                            name=f'M{i + 1}',
+                            status=MarkerObservation.STATUS_MEASURED
+                            if frame.visible[i]
+                            else MarkerObservation.STATUS_LOST,
+                            position=Point(x=float(xyz[0]), y=float(xyz[1]), z=float(xyz[2])),
+                            elevation=float(eta),
+                            u_left=float(frame.marker_uv_left[i, 0]),
+                            v_left=float(frame.marker_uv_left[i, 1]),
+                            u_right=float(frame.marker_uv_right[i, 0]),
+                            v_right=float(frame.marker_uv_right[i, 1]),
+                            radius_px=float(frame.marker_radius_px[i]),
+                        )
+                    )
                 bag.write('/truth/markers', t_ns, serialize_message(truth))
-                bag.write('/truth/probe', t_ns, serialize_message(PointStamped(header=th, point=Point(
-                    x=float(frame.probe_xy[0]), y=float(frame.probe_xy[1]), z=float(frame.probe_eta)))))
+                bag.write(
+                    '/truth/probe',
+                    t_ns,
+                    serialize_message(
+                        PointStamped(
+                            header=th,
+                            point=Point(
+                                x=float(frame.probe_xy[0]), y=float(frame.probe_xy[1]), z=float(frame.probe_eta)
+                            ),
+                        )
+                    ),
+                )
                 done += 1
                 if progress and (done % 30 == 0 or done == total):
                     print(f'wave sim tank: frame {done}/{total}', file=sys.stderr)
@@ -95,8 +125,11 @@ def write_tank_bag(scenario: TankScenario, out: Path, still_s: float = 1.0, comp
 
 
 def tank_main(argv: list[str]) -> int:
-    p = argparse.ArgumentParser(prog='wave sim tank', description="Simulate seed 000's Test C wave tank (nine "
-                                'red floating markers, two cameras 4 m up) into a rosbag2 MCAP bag with truth.')
+    p = argparse.ArgumentParser(
+        prog='wave sim tank',
+        description="Simulate seed 000's Test C wave tank (nine "
+        'red floating markers, two cameras 4 m up) into a rosbag2 MCAP bag with truth.',
+    )
     p.add_argument('--hs', type=float, default=0.10, help='significant wave height, m (default 0.10)')
     p.add_argument('--tp', type=float, default=1.0, help='peak period, s (default 1.0)')
     p.add_argument('--gamma', type=float, default=3.3, help='JONSWAP peak enhancement')
@@ -111,11 +144,19 @@ def tank_main(argv: list[str]) -> int:
     args = p.parse_args(argv)
     if args.out.exists():
         raise ValueError(f'{args.out}: exists already, not overwriting')
-    scenario = TankScenario(hs_m=args.hs, tp_s=args.tp, gamma=args.gamma, depth_m=args.depth,
-                            duration_s=args.duration, fps=args.rate, small=args.small, noise_sigma=args.noise,
-                            seed=args.seed, start_ns=1_767_225_600_000_000_000)
+    scenario = TankScenario(
+        hs_m=args.hs,
+        tp_s=args.tp,
+        gamma=args.gamma,
+        depth_m=args.depth,
+        duration_s=args.duration,
+        fps=args.rate,
+        small=args.small,
+        noise_sigma=args.noise,
+        seed=args.seed,
+        start_ns=1_767_225_600_000_000_000,
+    )
     counts = write_tank_bag(scenario, args.out, args.still)
     size = sum(f.stat().st_size for f in args.out.iterdir()) / 1e6
     print(f'wrote {args.out} ({size:.1f} MB): ' + ', '.join(f'{t} {n}' for t, n in sorted(counts.items())))
     return 0
-

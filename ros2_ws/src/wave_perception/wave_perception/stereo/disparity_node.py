@@ -8,6 +8,7 @@ min_disparity - 1, as stereo_image_proc does), ``stereo/confidence`` (32FC1 in [
 if asked, ``stereo/points`` (PointCloud2, organised, xyz in the left optical frame), all with
 the left image's header. "left" is the first camera: the top one of a vertical rig.
 """
+
 from __future__ import annotations
 
 import sys
@@ -21,7 +22,14 @@ from stereo_msgs.msg import DisparityImage
 
 from wave_perception.ros.images import array_to_image, image_to_array
 from wave_perception.ros.messages import stamp_ns
-from wave_perception.ros.node import AwaitingInfo, InputDrops, add_to_pair, declare_parameters_from, input_synchronizer, run_node
+from wave_perception.ros.node import (
+    AwaitingInfo,
+    InputDrops,
+    add_to_pair,
+    declare_parameters_from,
+    input_synchronizer,
+    run_node,
+)
 from wave_perception.ros.qos import sensor_input_qos, stage_qos
 from wave_perception.stereo.matcher import CameraModel, StereoMatcher, StereoParams, disparity_to_points
 
@@ -34,10 +42,10 @@ PARAM_DESCRIPTIONS = {
 def pointcloud_from_points(points: np.ndarray, header) -> PointCloud2:
     """Organised PointCloud2 (x, y, z float32, NaN where invalid) from an HxWx3 array."""
     h, w, _ = points.shape
-    msg = PointCloud2(header=header, height=h, width=w, is_bigendian=False, is_dense=False,
-                      point_step=12, row_step=12 * w)
-    msg.fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1)
-                  for i, n in enumerate('xyz')]
+    msg = PointCloud2(
+        header=header, height=h, width=w, is_bigendian=False, is_dense=False, point_step=12, row_step=12 * w
+    )
+    msg.fields = [PointField(name=n, offset=4 * i, datatype=PointField.FLOAT32, count=1) for i, n in enumerate('xyz')]
     msg.data = np.ascontiguousarray(points, dtype=np.float32).tobytes()
     return msg
 
@@ -52,7 +60,8 @@ class DisparityNode(Node):
     def __init__(self, **node_kwargs) -> None:
         super().__init__('disparity', **node_kwargs)
         values = declare_parameters_from(self, StereoParams(), PARAM_DESCRIPTIONS)
-        self.params = StereoParams(**values)   # ValueError on bad values: the node does not start
+        self.params = StereoParams(**values)  # ValueError on bad values: the node does not start
+
         def d(name, default, text):
             return self.declare_parameter(name, default, ParameterDescriptor(description=text)).value
 
@@ -67,14 +76,13 @@ class DisparityNode(Node):
         # the first pair often arrives before its camera_info: it waits for it instead of being lost
         self._waiting_for_info = AwaitingInfo()
         self.frames = 0
-        self.latency_ms: deque[float] = deque(maxlen=1000)   # capture stamp -> publish, ms
+        self.latency_ms: deque[float] = deque(maxlen=1000)  # capture stamp -> publish, ms
 
         sensor = sensor_input_qos(self)
         self.create_subscription(Image, 'stereo/left/image_raw', lambda m: self._on_image('left', m), sensor)
         self.create_subscription(Image, 'stereo/right/image_raw', lambda m: self._on_image('right', m), sensor)
         self.create_subscription(CameraInfo, 'stereo/left/camera_info', lambda m: self._on_info('left', m), sensor)
-        self.create_subscription(CameraInfo, 'stereo/right/camera_info', lambda m: self._on_info('right', m),
-                                 sensor)
+        self.create_subscription(CameraInfo, 'stereo/right/camera_info', lambda m: self._on_info('right', m), sensor)
         out = stage_qos(self, 5)
         self.disparity_pub = self.create_publisher(DisparityImage, 'stereo/disparity', out)
         self.confidence_pub = self.create_publisher(Image, 'stereo/confidence', out)
@@ -109,7 +117,8 @@ class DisparityNode(Node):
             self.get_logger().info(
                 f'calibration: {"vertical" if self._matcher.geometry.vertical else "horizontal"} baseline '
                 f'{self._matcher.geometry.baseline:.3f} m, f {self._matcher.geometry.f:.1f} px, '
-                f'{"already rectified" if self._matcher.rectifier.passthrough else "rectifying"}')
+                f'{"already rectified" if self._matcher.rectifier.passthrough else "rectifying"}'
+            )
         return self._matcher
 
     def _process(self, left: Image, right: Image) -> None:
@@ -124,8 +133,14 @@ class DisparityNode(Node):
             self.drops.drop(topic, str(exc))
             return
         header = left.header
-        msg = DisparityImage(header=header, f=result.f, t=result.t, min_disparity=result.min_disparity,
-                             max_disparity=result.max_disparity, delta_d=result.delta_d)
+        msg = DisparityImage(
+            header=header,
+            f=result.f,
+            t=result.t,
+            min_disparity=result.min_disparity,
+            max_disparity=result.max_disparity,
+            delta_d=result.delta_d,
+        )
         msg.image = array_to_image(result.message_disparity(), '32FC1', header)
         msg.valid_window.width, msg.valid_window.height = msg.image.width, msg.image.height
         self.disparity_pub.publish(msg)

@@ -15,6 +15,7 @@ pooled over all frames:
 * ``auc``: ROC AUC of (1 - confidence) for telling erroneous pixels (no estimate, or
   |error| > 1 px) from good ones, over all water pixels, occluded ones included.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -68,9 +69,17 @@ class StereoScores:
     conf_samples: list = field(default_factory=list)
     error_samples: list = field(default_factory=list)
 
-    def add(self, disparity: np.ndarray, valid: np.ndarray, confidence: np.ndarray, truth: np.ndarray,
-            occluded: np.ndarray, search: tuple[float, float], rng: np.random.Generator,
-            samples_per_frame: int = 20000) -> None:
+    def add(
+        self,
+        disparity: np.ndarray,
+        valid: np.ndarray,
+        confidence: np.ndarray,
+        truth: np.ndarray,
+        occluded: np.ndarray,
+        search: tuple[float, float],
+        rng: np.random.Generator,
+        samples_per_frame: int = 20000,
+    ) -> None:
         water = np.isfinite(truth)
         in_range = water & (truth >= search[0]) & (truth <= search[1])
         self.water += int(water.sum())
@@ -110,7 +119,6 @@ class StereoScores:
         }
 
 
-
 def evaluate_bag(bag: str, params: StereoParams | None = None, max_frames: int | None = None) -> dict:
     """Metrics of one bag (see the module docstring)."""
     reader = open_bag(bag)
@@ -122,13 +130,22 @@ def evaluate_bag(bag: str, params: StereoParams | None = None, max_frames: int |
     if not recorded and '/stereo/left/image_raw' not in topics:
         raise ValueError(f'{bag}: neither /stereo/disparity nor the stereo images to match')
     wanted = ['/truth/disparity', '/truth/occlusion'] + (
-        ['/stereo/disparity', '/stereo/confidence'] if recorded else
-        ['/stereo/left/image_raw', '/stereo/right/image_raw', '/stereo/left/camera_info',
-         '/stereo/right/camera_info'])
+        ['/stereo/disparity', '/stereo/confidence']
+        if recorded
+        else [
+            '/stereo/left/image_raw',
+            '/stereo/right/image_raw',
+            '/stereo/left/camera_info',
+            '/stereo/right/camera_info',
+        ]
+    )
     by_stamp: dict[int, dict] = {}
     conns = [c for c in reader.connections if c.topic in wanted]
-    types = {'/stereo/disparity': DisparityImage, '/stereo/left/camera_info': CameraInfo,
-             '/stereo/right/camera_info': CameraInfo}
+    types = {
+        '/stereo/disparity': DisparityImage,
+        '/stereo/left/camera_info': CameraInfo,
+        '/stereo/right/camera_info': CameraInfo,
+    }
     for conn, _, data in reader.messages(connections=conns):
         msg = deserialize_message(bytes(data), types.get(conn.topic, Image))
         by_stamp.setdefault(stamp_ns(msg.header.stamp), {})[conn.topic] = msg
@@ -149,11 +166,14 @@ def evaluate_bag(bag: str, params: StereoParams | None = None, max_frames: int |
             search = (dmsg.min_disparity, dmsg.max_disparity)
         else:
             if matcher is None:
-                cams = [CameraModel.from_arrays(i.k, i.d, i.r, i.p, i.width, i.height)
-                        for i in (item['/stereo/left/camera_info'], item['/stereo/right/camera_info'])]
+                cams = [
+                    CameraModel.from_arrays(i.k, i.d, i.r, i.p, i.width, i.height)
+                    for i in (item['/stereo/left/camera_info'], item['/stereo/right/camera_info'])
+                ]
                 matcher = StereoMatcher(params or StereoParams(), cams[0], cams[1])
-            result = matcher.compute(image_to_array(item['/stereo/left/image_raw']),
-                                     image_to_array(item['/stereo/right/image_raw']))
+            result = matcher.compute(
+                image_to_array(item['/stereo/left/image_raw']), image_to_array(item['/stereo/right/image_raw'])
+            )
             disparity, valid, confidence = result.disparity, result.valid, result.confidence
             search = (result.min_disparity, result.max_disparity)
         scores.add(disparity, valid, confidence, truth, occluded, search, rng)
@@ -167,16 +187,24 @@ def evaluate_bag(bag: str, params: StereoParams | None = None, max_frames: int |
 
 
 def main(argv: list[str]) -> int:
-    parser = argparse.ArgumentParser(prog='wave eval stereo', description='Disparity and confidence against '
-                                     'the simulator truth of a bag.')
+    parser = argparse.ArgumentParser(
+        prog='wave eval stereo', description='Disparity and confidence against the simulator truth of a bag.'
+    )
     parser.add_argument('--bag', required=True)
     parser.add_argument('--json', type=Path, help='write the metrics as JSON')
     parser.add_argument('--max-frames', type=int, default=None)
     args = parser.parse_args(argv)
     out = evaluate_bag(args.bag, max_frames=args.max_frames)
-    for key in ('bad_pixel_fraction', 'mae_px', 'occluded_low_conf_fraction', 'auc', 'density',
-                'out_of_range_fraction',
-                'bad_pixel_fraction_all', 'frames'):
+    for key in (
+        'bad_pixel_fraction',
+        'mae_px',
+        'occluded_low_conf_fraction',
+        'auc',
+        'density',
+        'out_of_range_fraction',
+        'bad_pixel_fraction_all',
+        'frames',
+    ):
         print(f'{key:<28} {out[key]:.4f}' if isinstance(out[key], float) else f'{key:<28} {out[key]}')
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

@@ -39,24 +39,24 @@ import cv2
 import numpy as np
 
 __all__ = [
-    "StereoParams",
-    "CameraModel",
-    "StereoGeometry",
-    "Rectifier",
-    "StereoMatcher",
-    "StereoResult",
-    "is_rectified",
-    "rectified_camera_pair",
-    "to_mono8",
-    "depth_from_disparity",
-    "disparity_to_points",
+    'StereoParams',
+    'CameraModel',
+    'StereoGeometry',
+    'Rectifier',
+    'StereoMatcher',
+    'StereoResult',
+    'is_rectified',
+    'rectified_camera_pair',
+    'to_mono8',
+    'depth_from_disparity',
+    'disparity_to_points',
 ]
 
 _SGBM_MODES = {
-    "sgbm": cv2.STEREO_SGBM_MODE_SGBM,
-    "hh": cv2.STEREO_SGBM_MODE_HH,
-    "3way": cv2.STEREO_SGBM_MODE_SGBM_3WAY,
-    "hh4": cv2.STEREO_SGBM_MODE_HH4,
+    'sgbm': cv2.STEREO_SGBM_MODE_SGBM,
+    'hh': cv2.STEREO_SGBM_MODE_HH,
+    '3way': cv2.STEREO_SGBM_MODE_SGBM_3WAY,
+    'hh4': cv2.STEREO_SGBM_MODE_HH4,
 }
 DPP = 16  # OpenCV matchers return fixed-point disparities with 4 fractional bits
 # Photometric check (StereoMatcher.compute, c_photo): the residual that this disparity
@@ -81,8 +81,8 @@ class StereoParams:
     c_photo): the residual that gives a photometric factor of 0.5.
     """
 
-    matcher: Literal["sgbm", "bm"] = "sgbm"
-    sgbm_mode: Literal["sgbm", "hh", "3way", "hh4"] = "3way"  # 3-way: fastest, near-SGBM quality
+    matcher: Literal['sgbm', 'bm'] = 'sgbm'
+    sgbm_mode: Literal['sgbm', 'hh', '3way', 'hh4'] = '3way'  # 3-way: fastest, near-SGBM quality
     min_disparity: int = 0  # px, first disparity searched
     disparity_range: int = 64  # px, number of disparities searched (multiple of 16)
     correlation_window_size: int = 5  # px, block size (odd)
@@ -100,7 +100,7 @@ class StereoParams:
     subpixel_equalize: bool = True  # undo the matcher's pull of sub-pixel values towards integers
     #   (pixel locking; see StereoMatcher.compute)
     # confidence
-    lr_check: Literal["order", "warp", "flipped"] = "order"  # how LR consistency is checked
+    lr_check: Literal['order', 'warp', 'flipped'] = 'order'  # how LR consistency is checked
     lr_tolerance: float = 1.0  # px, LR disagreement giving an LR factor of 0.5 (warp/flipped)
     texture_gradient: float = 1.5  # grey levels/px, mean |dI/du| for a texture factor of 0.5
     confidence_window: int = 5  # px (matching frame), window of texture / edge statistics
@@ -109,71 +109,67 @@ class StereoParams:
 
     def __post_init__(self) -> None:
         def bad(msg: str) -> None:
-            raise ValueError(f"StereoParams: {msg}")
+            raise ValueError(f'StereoParams: {msg}')
 
-        if self.matcher not in ("sgbm", "bm"):
+        if self.matcher not in ('sgbm', 'bm'):
             bad(f"matcher must be 'sgbm' or 'bm', got {self.matcher!r}")
         if self.sgbm_mode not in _SGBM_MODES:
-            bad(f"sgbm_mode must be one of {sorted(_SGBM_MODES)}, got {self.sgbm_mode!r}")
+            bad(f'sgbm_mode must be one of {sorted(_SGBM_MODES)}, got {self.sgbm_mode!r}')
         if self.downscale not in (1, 2, 4):
-            bad(f"downscale must be 1, 2 or 4, got {self.downscale!r}")
+            bad(f'downscale must be 1, 2 or 4, got {self.downscale!r}')
         s = self.downscale
         if self.disparity_range <= 0 or self.disparity_range % (16 * s):
-            bad(f"disparity_range must be a positive multiple of {16 * s} (16 x downscale), "
-                f"got {self.disparity_range}")
+            bad(f'disparity_range must be a positive multiple of {16 * s} (16 x downscale), got {self.disparity_range}')
         if self.min_disparity % s:
-            bad(f"min_disparity must be a multiple of downscale {s}, got {self.min_disparity}")
+            bad(f'min_disparity must be a multiple of downscale {s}, got {self.min_disparity}')
         b = self.correlation_window_size
         if b % 2 == 0 or not (1 <= b <= 255):
-            bad(f"correlation_window_size must be odd in 1..255, got {b}")
-        if self.matcher == "bm" and b < 5:
-            bad(f"correlation_window_size must be >= 5 for the bm matcher, got {b}")
+            bad(f'correlation_window_size must be odd in 1..255, got {b}')
+        if self.matcher == 'bm' and b < 5:
+            bad(f'correlation_window_size must be >= 5 for the bm matcher, got {b}')
         if not (0 <= self.P1 < self.P2):
-            bad(f"need 0 <= P1 < P2, got P1={self.P1}, P2={self.P2}")
+            bad(f'need 0 <= P1 < P2, got P1={self.P1}, P2={self.P2}')
         if self.disp12_max_diff < -1:
-            bad(f"disp12_max_diff must be >= -1, got {self.disp12_max_diff}")
+            bad(f'disp12_max_diff must be >= -1, got {self.disp12_max_diff}')
         if not (0 <= self.uniqueness_ratio <= 100):
-            bad(f"uniqueness_ratio must be in 0..100, got {self.uniqueness_ratio}")
+            bad(f'uniqueness_ratio must be in 0..100, got {self.uniqueness_ratio}')
         if self.speckle_size < 0 or self.speckle_range < 0:
-            bad(f"speckle_size and speckle_range must be >= 0, got "
-                f"{self.speckle_size}, {self.speckle_range}")
+            bad(f'speckle_size and speckle_range must be >= 0, got {self.speckle_size}, {self.speckle_range}')
         if self.prefilter_size % 2 == 0 or not (5 <= self.prefilter_size <= 255):
-            bad(f"prefilter_size must be odd in 5..255, got {self.prefilter_size}")
+            bad(f'prefilter_size must be odd in 5..255, got {self.prefilter_size}')
         if not (1 <= self.prefilter_cap <= 63):
-            bad(f"prefilter_cap must be in 1..63, got {self.prefilter_cap}")
+            bad(f'prefilter_cap must be in 1..63, got {self.prefilter_cap}')
         if self.texture_threshold < 0:
-            bad(f"texture_threshold must be >= 0, got {self.texture_threshold}")
-        if self.lr_check not in ("order", "warp", "flipped"):
+            bad(f'texture_threshold must be >= 0, got {self.texture_threshold}')
+        if self.lr_check not in ('order', 'warp', 'flipped'):
             bad(f"lr_check must be 'order', 'warp' or 'flipped', got {self.lr_check!r}")
         if not (self.lr_tolerance > 0 and self.texture_gradient > 0 and self.edge_scale > 0):
-            bad("lr_tolerance, texture_gradient and edge_scale must be > 0")
+            bad('lr_tolerance, texture_gradient and edge_scale must be > 0')
         if not (self.photometric_tolerance >= 0):  # also rejects NaN
-            bad(f"photometric_tolerance must be >= 0 (0 disables), "
-                f"got {self.photometric_tolerance}")
+            bad(f'photometric_tolerance must be >= 0 (0 disables), got {self.photometric_tolerance}')
         w = self.confidence_window
         if w % 2 == 0 or w < 3:
-            bad(f"confidence_window must be odd and >= 3, got {w}")
+            bad(f'confidence_window must be odd and >= 3, got {w}')
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, object]) -> "StereoParams":
+    def from_mapping(cls, values: Mapping[str, object]) -> 'StereoParams':
         """Build from ROS-style parameters: the field names above, plus stereo_image_proc's
         ``stereo_algorithm`` (0 = bm, 1 = sgbm) and ``full_dp`` (True = sgbm_mode 'hh',
         False keeps sgbm_mode). Unknown names raise ValueError."""
         known = {f.name for f in fields(cls)}
         kw: dict[str, object] = {}
         for key, val in values.items():
-            if key == "stereo_algorithm":
+            if key == 'stereo_algorithm':
                 if val not in (0, 1):
-                    raise ValueError(f"StereoParams: stereo_algorithm must be 0 (bm) or 1 (sgbm), "
-                                     f"got {val!r}")
-                kw["matcher"] = "bm" if val == 0 else "sgbm"
-            elif key == "full_dp":
+                    raise ValueError(f'StereoParams: stereo_algorithm must be 0 (bm) or 1 (sgbm), got {val!r}')
+                kw['matcher'] = 'bm' if val == 0 else 'sgbm'
+            elif key == 'full_dp':
                 if bool(val):
-                    kw["sgbm_mode"] = "hh"
+                    kw['sgbm_mode'] = 'hh'
             elif key in known:
                 kw[key] = val
             else:
-                raise ValueError(f"StereoParams: unknown parameter {key!r}")
+                raise ValueError(f'StereoParams: unknown parameter {key!r}')
         return cls(**kw)  # type: ignore[arg-type]
 
     @property
@@ -185,7 +181,7 @@ class StereoParams:
         """OpenCV matcher for the (possibly downscaled) matching frame."""
         s = self.downscale
         mind, ndisp = self.min_disparity // s, self.disparity_range // s
-        if self.matcher == "bm":
+        if self.matcher == 'bm':
             m = cv2.StereoBM_create(ndisp, self.correlation_window_size)
             m.setMinDisparity(mind)
             m.setPreFilterSize(self.prefilter_size)
@@ -197,12 +193,18 @@ class StereoParams:
             m.setDisp12MaxDiff(self.disp12_max_diff)
             return m
         return cv2.StereoSGBM_create(
-            minDisparity=mind, numDisparities=ndisp, blockSize=self.correlation_window_size,
-            P1=int(round(self.P1)), P2=int(round(self.P2)),
-            disp12MaxDiff=self.disp12_max_diff, preFilterCap=self.prefilter_cap,
+            minDisparity=mind,
+            numDisparities=ndisp,
+            blockSize=self.correlation_window_size,
+            P1=int(round(self.P1)),
+            P2=int(round(self.P2)),
+            disp12MaxDiff=self.disp12_max_diff,
+            preFilterCap=self.prefilter_cap,
             uniquenessRatio=int(round(self.uniqueness_ratio)),
-            speckleWindowSize=self.speckle_size, speckleRange=self.speckle_range,
-            mode=_SGBM_MODES[self.sgbm_mode])
+            speckleWindowSize=self.speckle_size,
+            speckleRange=self.speckle_range,
+            mode=_SGBM_MODES[self.sgbm_mode],
+        )
 
 
 # --------------------------------------------------------------------------- cameras
@@ -218,7 +220,7 @@ class CameraModel:
     height: int
 
     @staticmethod
-    def from_arrays(k, d, r, p, width: int, height: int) -> "CameraModel":
+    def from_arrays(k, d, r, p, width: int, height: int) -> 'CameraModel':
         """Build from CameraInfo arrays (flat row-major lists or matrices); validates."""
         try:
             K = np.asarray(k, dtype=np.float64).reshape(3, 3)
@@ -226,20 +228,21 @@ class CameraModel:
             P = np.asarray(p, dtype=np.float64).reshape(3, 4)
             D = np.asarray(d if d is not None else [], dtype=np.float64).ravel()
         except (ValueError, TypeError) as exc:
-            raise ValueError(f"camera: K must have 9, R 9 and P 12 numbers ({exc})") from None
-        for name, a in (("K", K), ("D", D), ("R", R), ("P", P)):
+            raise ValueError(f'camera: K must have 9, R 9 and P 12 numbers ({exc})') from None
+        for name, a in (('K', K), ('D', D), ('R', R), ('P', P)):
             if not np.all(np.isfinite(a)):
-                raise ValueError(f"camera: {name} contains NaN or inf")
+                raise ValueError(f'camera: {name} contains NaN or inf')
         if K[0, 0] <= 0 or K[1, 1] <= 0 or K[2, 2] != 1.0:
-            raise ValueError(f"camera: K needs fx > 0, fy > 0, K[2,2] == 1 "
-                             f"(got fx={K[0, 0]}, fy={K[1, 1]}, K[2,2]={K[2, 2]}); uncalibrated?")
+            raise ValueError(
+                f'camera: K needs fx > 0, fy > 0, K[2,2] == 1 '
+                f'(got fx={K[0, 0]}, fy={K[1, 1]}, K[2,2]={K[2, 2]}); uncalibrated?'
+            )
         if P[0, 0] <= 0 or P[1, 1] <= 0:
-            raise ValueError(f"camera: P needs P[0,0] > 0 and P[1,1] > 0 "
-                             f"(got {P[0, 0]}, {P[1, 1]})")
+            raise ValueError(f'camera: P needs P[0,0] > 0 and P[1,1] > 0 (got {P[0, 0]}, {P[1, 1]})')
         if D.size not in (0, 4, 5, 8, 12, 14):
-            raise ValueError(f"camera: D must have 0, 4, 5, 8, 12 or 14 coefficients, got {D.size}")
+            raise ValueError(f'camera: D must have 0, 4, 5, 8, 12 or 14 coefficients, got {D.size}')
         if int(width) <= 0 or int(height) <= 0:
-            raise ValueError(f"camera: width and height must be > 0, got {width}x{height}")
+            raise ValueError(f'camera: width and height must be > 0, got {width}x{height}')
         return CameraModel(K, D, R, P, int(width), int(height))
 
 
@@ -254,14 +257,16 @@ def is_rectified(K, D, R, P, atol: float = 1e-9) -> bool:
     P = np.asarray(P, dtype=np.float64).reshape(3, 4)
     D = np.asarray(D if D is not None else [], dtype=np.float64).ravel()
     scale = max(1.0, float(np.abs(K).max()))
-    return (bool(np.all(np.abs(D) <= atol))
-            and bool(np.allclose(R, np.eye(3), rtol=0.0, atol=atol))
-            and bool(np.allclose(P[:3, :3], K, rtol=0.0, atol=atol * scale)))
+    return (
+        bool(np.all(np.abs(D) <= atol))
+        and bool(np.allclose(R, np.eye(3), rtol=0.0, atol=atol))
+        and bool(np.allclose(P[:3, :3], K, rtol=0.0, atol=atol * scale))
+    )
 
 
-def rectified_camera_pair(fx: float, fy: float, cx: float, cy: float, baseline: float,
-                          width: int, height: int, vertical: bool = False
-                          ) -> tuple[CameraModel, CameraModel]:
+def rectified_camera_pair(
+    fx: float, fy: float, cx: float, cy: float, baseline: float, width: int, height: int, vertical: bool = False
+) -> tuple[CameraModel, CameraModel]:
     """Ideal rectified pair (first, second): second camera right of (or below) the first.
 
     baseline in metres; the second camera's P carries ``-fx*B`` in P[0,3] (horizontal)
@@ -294,27 +299,35 @@ class StereoGeometry:
     principal_offset: float
 
     @staticmethod
-    def from_projections(P1, P2) -> "StereoGeometry":
+    def from_projections(P1, P2) -> 'StereoGeometry':
         P1 = np.asarray(P1, dtype=np.float64).reshape(3, 4)
         P2 = np.asarray(P2, dtype=np.float64).reshape(3, 4)
         if P2[0, 0] <= 0 or P2[1, 1] <= 0:
-            raise ValueError("stereo geometry: second camera P has fx or fy <= 0")
+            raise ValueError('stereo geometry: second camera P has fx or fy <= 0')
         tx = -(P2[0, 3] - P1[0, 3]) / P2[0, 0]
         ty = -(P2[1, 3] - P1[1, 3]) / P2[1, 1]
         if max(abs(tx), abs(ty)) == 0.0:
-            raise ValueError("stereo geometry: zero baseline (P2[0,3] and P2[1,3] are both 0)")
+            raise ValueError('stereo geometry: zero baseline (P2[0,3] and P2[1,3] are both 0)')
         if min(abs(tx), abs(ty)) > 1e-3 * max(abs(tx), abs(ty)):
-            raise ValueError(f"stereo geometry: baseline is neither horizontal nor vertical "
-                             f"(Tx={tx:.4g} m, Ty={ty:.4g} m); rectify the pair first")
+            raise ValueError(
+                f'stereo geometry: baseline is neither horizontal nor vertical '
+                f'(Tx={tx:.4g} m, Ty={ty:.4g} m); rectify the pair first'
+            )
         vertical = abs(ty) > abs(tx)
         b = ty if vertical else tx
         if b <= 0:
-            where = "below" if vertical else "to the right of"
-            raise ValueError(f"stereo geometry: second camera must be {where} the first "
-                             f"(baseline {b:.4g} m from P); swap the cameras")
+            where = 'below' if vertical else 'to the right of'
+            raise ValueError(
+                f'stereo geometry: second camera must be {where} the first '
+                f'(baseline {b:.4g} m from P); swap the cameras'
+            )
         axis = 1 if vertical else 0
-        return StereoGeometry(vertical=vertical, f=float(P2[axis, axis]), baseline=float(b),
-                              principal_offset=float(P1[axis, 2] - P2[axis, 2]))
+        return StereoGeometry(
+            vertical=vertical,
+            f=float(P2[axis, axis]),
+            baseline=float(b),
+            principal_offset=float(P1[axis, 2] - P2[axis, 2]),
+        )
 
 
 class Rectifier:
@@ -330,21 +343,23 @@ class Rectifier:
 
     def __init__(self, first: CameraModel, second: CameraModel, scale: int = 1) -> None:
         if (first.width, first.height) != (second.width, second.height):
-            raise ValueError(f"rectifier: camera sizes differ ({first.width}x{first.height} vs "
-                             f"{second.width}x{second.height})")
+            raise ValueError(
+                f'rectifier: camera sizes differ ({first.width}x{first.height} vs {second.width}x{second.height})'
+            )
         if int(scale) != scale or scale < 1:
-            raise ValueError(f"rectifier: scale must be a positive integer, got {scale!r}")
+            raise ValueError(f'rectifier: scale must be a positive integer, got {scale!r}')
         self.size = (first.width, first.height)  # (width, height) px of the input images
         self.scale = int(scale)
         self.out_size = (first.width // self.scale, first.height // self.scale)
         # full-resolution pixel centre u maps to reduced (u + 0.5)/s - 0.5
         sc = self.scale
-        S = np.array([[1.0 / sc, 0.0, 0.5 / sc - 0.5], [0.0, 1.0 / sc, 0.5 / sc - 0.5],
-                      [0.0, 0.0, 1.0]])
-        self._maps = [None if is_rectified(c.K, c.D, c.R, c.P) else
-                      cv2.initUndistortRectifyMap(S @ c.K, c.D, c.R, S @ c.P[:3, :3],
-                                                  self.out_size, cv2.CV_16SC2)
-                      for c in (first, second)]
+        S = np.array([[1.0 / sc, 0.0, 0.5 / sc - 0.5], [0.0, 1.0 / sc, 0.5 / sc - 0.5], [0.0, 0.0, 1.0]])
+        self._maps = [
+            None
+            if is_rectified(c.K, c.D, c.R, c.P)
+            else cv2.initUndistortRectifyMap(S @ c.K, c.D, c.R, S @ c.P[:3, :3], self.out_size, cv2.CV_16SC2)
+            for c in (first, second)
+        ]
 
     @property
     def passthrough(self) -> bool:
@@ -356,20 +371,23 @@ class Rectifier:
         out, sc = [], self.scale
         for img, maps in zip((first, second), self._maps):
             if img.shape[1] != self.size[0] or img.shape[0] != self.size[1]:
-                raise ValueError(f"rectifier: image is {img.shape[1]}x{img.shape[0]}, camera "
-                                 f"info says {self.size[0]}x{self.size[1]}")
+                raise ValueError(
+                    f'rectifier: image is {img.shape[1]}x{img.shape[0]}, camera info says {self.size[0]}x{self.size[1]}'
+                )
             if self.scale > 1:
                 # crop to a multiple of the scale so box cells align with the maps
                 h_s, w_s = self.out_size[1] * sc, self.out_size[0] * sc
                 img = cv2.resize(img[:h_s, :w_s], self.out_size, interpolation=cv2.INTER_AREA)
-            out.append(img if maps is None else
-                       cv2.remap(img, maps[0], maps[1], cv2.INTER_LINEAR,
-                                 borderMode=cv2.BORDER_CONSTANT))
+            out.append(
+                img
+                if maps is None
+                else cv2.remap(img, maps[0], maps[1], cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+            )
         return out[0], out[1]
 
 
 # --------------------------------------------------------------------------- image input
-def to_mono8(img: np.ndarray, name: str = "image") -> np.ndarray:
+def to_mono8(img: np.ndarray, name: str = 'image') -> np.ndarray:
     """Convert an image array to contiguous uint8 grey.
 
     Accepts HxW or HxWx{1,3,4} arrays of uint8, uint16 (mono16, full 16-bit range) or
@@ -377,26 +395,26 @@ def to_mono8(img: np.ndarray, name: str = "image") -> np.ndarray:
     equal treatment of both images matters.
     """
     if not isinstance(img, np.ndarray):
-        raise ValueError(f"{name}: expected a numpy array, got {type(img).__name__}")
+        raise ValueError(f'{name}: expected a numpy array, got {type(img).__name__}')
     if img.size == 0 or img.ndim not in (2, 3):
-        raise ValueError(f"{name}: expected a non-empty HxW or HxWxC array, got shape {img.shape}")
+        raise ValueError(f'{name}: expected a non-empty HxW or HxWxC array, got shape {img.shape}')
     if img.ndim == 3 and img.shape[2] not in (1, 3, 4):
-        raise ValueError(f"{name}: unsupported channel count {img.shape[2]} (need 1, 3 or 4)")
+        raise ValueError(f'{name}: unsupported channel count {img.shape[2]} (need 1, 3 or 4)')
     if img.dtype == np.uint8:
         g = img
     elif img.dtype == np.uint16:
         g = (img >> 8).astype(np.uint8)  # keep the high byte (no rounding up)
     elif img.dtype in (np.float32, np.float64):
         if not np.all(np.isfinite(img)):
-            raise ValueError(f"{name}: contains NaN or inf")
-        g = cv2.convertScaleAbs(np.clip(img, 0.0, 1.0).astype(np.float32, copy=False),
-                                alpha=255.0)  # clip first: convertScaleAbs takes |x|
+            raise ValueError(f'{name}: contains NaN or inf')
+        g = cv2.convertScaleAbs(
+            np.clip(img, 0.0, 1.0).astype(np.float32, copy=False), alpha=255.0
+        )  # clip first: convertScaleAbs takes |x|
     else:
-        raise ValueError(f"{name}: unsupported dtype {img.dtype} (need uint8, uint16 or float)")
+        raise ValueError(f'{name}: unsupported dtype {img.dtype} (need uint8, uint16 or float)')
     if g.ndim == 3:
         c = g.shape[2]
-        g = g[:, :, 0] if c == 1 else cv2.cvtColor(
-            g, cv2.COLOR_BGR2GRAY if c == 3 else cv2.COLOR_BGRA2GRAY)
+        g = g[:, :, 0] if c == 1 else cv2.cvtColor(g, cv2.COLOR_BGR2GRAY if c == 3 else cv2.COLOR_BGRA2GRAY)
     return np.ascontiguousarray(g)
 
 
@@ -445,7 +463,7 @@ class StereoMatcher:
 
     def __init__(self, params: StereoParams, first: CameraModel, second: CameraModel) -> None:
         if not isinstance(params, StereoParams):
-            raise ValueError("StereoMatcher: params must be a StereoParams")
+            raise ValueError('StereoMatcher: params must be a StereoParams')
         self.params = params
         self.first, self.second = first, second
         self.geometry = StereoGeometry.from_projections(first.P, second.P)
@@ -483,7 +501,7 @@ class StereoMatcher:
         p = self.params
         i = np.arange(256, dtype=np.float64)
         g = i / 4.0
-        tex = g * g / (g * g + p.texture_gradient ** 2)
+        tex = g * g / (g * g + p.texture_gradient**2)
         sc = float(p.downscale)  # matching-frame px -> full-resolution px
         q = i * sc / (DPP * p.lr_tolerance)
         lr = 1.0 / (1.0 + q * q)
@@ -550,16 +568,16 @@ class StereoMatcher:
         """
         h, w = d16.shape
         xs16, rows = self._grids(h, w)
-        xr = self._buf("xr", (h, w), np.int32)
+        xr = self._buf('xr', (h, w), np.int32)
         np.subtract(xs16, d16, out=xr)
         xr >>= 4  # rounded target column in the second image
-        bad = np.less(xr, 0, out=self._buf("bad", (h, w), bool))
+        bad = np.less(xr, 0, out=self._buf('bad', (h, w), bool))
         if self._matcher.getMinDisparity() < 0:
             bad |= xr >= w
         np.clip(xr, 0, w - 1, out=xr)
-        flat = np.add(xr, rows, out=self._buf("flat", (h, w), np.intp)).ravel()
-        at = self._buf("at", (h, w), np.int16)
-        if self.params.lr_check == "flipped":
+        flat = np.add(xr, rows, out=self._buf('flat', (h, w), np.intp)).ravel()
+        at = self._buf('at', (h, w), np.int16)
+        if self.params.lr_check == 'flipped':
             # True right-view disparity: run the matcher on the mirrored pair.
             dr16 = cv2.flip(self._match(cv2.flip(b, 1), cv2.flip(a, 1)), 1)
             np.take(dr16.ravel(), flat, out=at.ravel())
@@ -568,12 +586,12 @@ class StereoMatcher:
             # Right-view disparity implied by the left map with z-buffering: each right
             # pixel keeps the largest (nearest) disparity that lands on it, so a left
             # pixel hidden behind a nearer surface (e.g. water behind a crest) disagrees.
-            zbuf = self._buf("zbuf", (h * w,), np.int16)
+            zbuf = self._buf('zbuf', (h * w,), np.int16)
             zbuf.fill(np.iinfo(np.int16).min)
             np.maximum.at(zbuf, flat, d16.ravel())
             np.take(zbuf, flat, out=at.ravel())
         cv2.absdiff(at, d16, dst=at)
-        diff = cv2.convertScaleAbs(at, dst=self._buf("diff", (h, w), np.uint8))  # saturates
+        diff = cv2.convertScaleAbs(at, dst=self._buf('diff', (h, w), np.uint8))  # saturates
         np.copyto(diff, np.uint8(255), where=bad)
         return diff
 
@@ -592,24 +610,23 @@ class StereoMatcher:
         xs16 = self._grids(h, w)[0]
         # int16 holds 16*u for u < 2040 (saturating arithmetic below); float32 beyond
         dt, cvdt = (np.int16, cv2.CV_16S) if w < 2040 else (np.float32, cv2.CV_32F)
-        t = self._buf("t", (h, w), dt)
-        np.subtract(xs16, d16, out=t, casting="unsafe")  # 16 * target column (+8)
+        t = self._buf('t', (h, w), dt)
+        np.subtract(xs16, d16, out=t, casting='unsafe')  # 16 * target column (+8)
         span = self._matcher.getNumDisparities() + 2
         kernel = self._order_kernels.get(span)
         if kernel is None:
             kernel = self._order_kernels[span] = np.ones((1, span), np.uint8)
         nxt = cv2.erode(t[:, 1:], kernel, anchor=(0, 0))  # min over u+1 .. u+span
-        gap = self._buf("gap", (h, w), dt)
+        gap = self._buf('gap', (h, w), dt)
         cv2.subtract(nxt, t[:, :-1], dst=gap[:, :-1], dtype=cvdt)
         gap[:, -1] = DPP  # nothing further along: visible
-        q = cv2.add(gap, 128, dtype=cv2.CV_8U, dst=self._buf("order", (h, w), np.uint8))
+        q = cv2.add(gap, 128, dtype=cv2.CV_8U, dst=self._buf('order', (h, w), np.uint8))
         band = min(w, self._matcher.getMinDisparity() + self._matcher.getNumDisparities() + 1)
         if band > 0:  # target left of the second image: not visible there
             np.copyto(q[:, :band], np.uint8(0), where=t[:, :band] < 0)
         return q
 
-    def _photometric_residual(self, a: np.ndarray, b: np.ndarray, d16: np.ndarray
-                              ) -> np.ndarray:
+    def _photometric_residual(self, a: np.ndarray, b: np.ndarray, d16: np.ndarray) -> np.ndarray:
         """Pixel-scale photometric check, uint8 index 4 * mean residual (grey levels, saturated).
 
         residual(u) = |hp(a)(u) - hp(b)(u - d(u))|, hp(x) = x - 7x7 box mean of x (removes
@@ -622,29 +639,39 @@ class StereoMatcher:
         a scratch buffer that the next call overwrites.
         """
         h, w = d16.shape
-        key = ("photo", h, w)
+        key = ('photo', h, w)
         if key not in self._cache:
-            self._cache[key] = (np.broadcast_to(np.arange(w, dtype=np.float32), (h, w)).copy(),
-                                np.broadcast_to(np.arange(h, dtype=np.float32)[:, None],
-                                                (h, w)).copy())
+            self._cache[key] = (
+                np.broadcast_to(np.arange(w, dtype=np.float32), (h, w)).copy(),
+                np.broadcast_to(np.arange(h, dtype=np.float32)[:, None], (h, w)).copy(),
+            )
         xs, ys = self._cache[key]
         # high-pass as uint8 centred on 128 (saturates beyond +-127 grey levels)
         hp = []
-        for name, img in (("hpa", a), ("hpb", b)):
-            m = cv2.blur(img, (7, 7), dst=self._buf(name + "m", (h, w), np.uint8),
-                         borderType=cv2.BORDER_REPLICATE)
-            hp.append(cv2.addWeighted(img, 1.0, m, -1.0, 128.0,
-                                      dst=self._buf(name, (h, w), np.uint8)))
-        mx = np.multiply(d16, np.float32(-1.0 / DPP), out=self._buf("mx", (h, w), np.float32))
+        for name, img in (('hpa', a), ('hpb', b)):
+            m = cv2.blur(img, (7, 7), dst=self._buf(name + 'm', (h, w), np.uint8), borderType=cv2.BORDER_REPLICATE)
+            hp.append(cv2.addWeighted(img, 1.0, m, -1.0, 128.0, dst=self._buf(name, (h, w), np.uint8)))
+        mx = np.multiply(d16, np.float32(-1.0 / DPP), out=self._buf('mx', (h, w), np.float32))
         mx += xs  # target column u - d (matching frame)
-        warped = cv2.remap(hp[1], mx, ys, cv2.INTER_LINEAR,
-                           dst=self._buf("hpw", (h, w), np.uint8),
-                           borderMode=cv2.BORDER_CONSTANT, borderValue=0)
+        warped = cv2.remap(
+            hp[1],
+            mx,
+            ys,
+            cv2.INTER_LINEAR,
+            dst=self._buf('hpw', (h, w), np.uint8),
+            borderMode=cv2.BORDER_CONSTANT,
+            borderValue=0,
+        )
         res = cv2.absdiff(hp[0], warped, dst=warped)
-        acc = cv2.boxFilter(res, cv2.CV_16U, (3, 3), normalize=False,
-                            dst=self._buf("hpsum", (h, w), np.uint16),
-                            borderType=cv2.BORDER_REPLICATE)
-        return cv2.convertScaleAbs(acc, dst=self._buf("hpq", (h, w), np.uint8), alpha=4.0 / 9.0)
+        acc = cv2.boxFilter(
+            res,
+            cv2.CV_16U,
+            (3, 3),
+            normalize=False,
+            dst=self._buf('hpsum', (h, w), np.uint16),
+            borderType=cv2.BORDER_REPLICATE,
+        )
+        return cv2.convertScaleAbs(acc, dst=self._buf('hpq', (h, w), np.uint8), alpha=4.0 / 9.0)
 
     def _photometric_lut(self, q: np.ndarray, ref: np.ndarray) -> np.ndarray:
         """Table index (4 x residual, see ``_photometric_residual``) -> uint8 factor.
@@ -665,24 +692,23 @@ class StereoMatcher:
         r = np.arange(256, dtype=np.float64) / (4.0 * tol)
         return np.rint(255.0 / (1.0 + r * r)).astype(np.uint8)
 
-    def _confidence(self, a: np.ndarray, b: np.ndarray, d16: np.ndarray
-                    ) -> tuple[np.ndarray, np.ndarray]:
+    def _confidence(self, a: np.ndarray, b: np.ndarray, d16: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Validity and confidence (matching frame) from the fixed-point matcher output."""
         p = self.params
         h, w = d16.shape
         valid = d16 >= self._matcher.getMinDisparity() * DPP
         win = (p.confidence_window, p.confidence_window)
         lut_tex, lut_lr, lut_order, lut_edge, lut_float = self._luts
-        q8 = self._buf("q8", (h, w), np.uint8)
-        f8 = self._buf("f8", (h, w), np.uint8)
-        c8 = self._buf("c8", (h, w), np.uint8)
+        q8 = self._buf('q8', (h, w), np.uint8)
+        f8 = self._buf('f8', (h, w), np.uint8)
+        c8 = self._buf('c8', (h, w), np.uint8)
         inv255 = 1.0 / 255.0
         # texture: mean |dI/du| along the baseline (the direction matching relies on)
-        gx = cv2.Sobel(a, cv2.CV_16S, 1, 0, ksize=3, dst=self._buf("gx", (h, w), np.int16))
+        gx = cv2.Sobel(a, cv2.CV_16S, 1, 0, ksize=3, dst=self._buf('gx', (h, w), np.int16))
         cv2.convertScaleAbs(gx, dst=q8, alpha=4.0 / 8.0)  # Sobel gain 8 -> 4 * grey/px
         cv2.LUT(cv2.boxFilter(q8, -1, win, dst=q8), lut_tex, dst=c8)
         # left-right consistency
-        if p.lr_check == "order":
+        if p.lr_check == 'order':
             cv2.LUT(self._order_gap(d16), lut_order, dst=f8)
         else:
             cv2.LUT(self._lr_disagreement(d16, a, b), lut_lr, dst=f8)
@@ -693,7 +719,7 @@ class StereoMatcher:
             cv2.subtract(q, cv2.convertScaleAbs(q8, dst=f8, alpha=PHOTO_SUBPIXEL), dst=q)
             # reference pixels: valid, textured and LR-consistent (texture x LR >= 0.5),
             # not the sky or flat water, whose residual is ~0 whatever the match
-            ref = cv2.compare(c8, 128, cv2.CMP_GE, dst=self._buf("ref", (h, w), np.uint8))
+            ref = cv2.compare(c8, 128, cv2.CMP_GE, dst=self._buf('ref', (h, w), np.uint8))
             cv2.bitwise_and(ref, valid.view(np.uint8), dst=ref)
             cv2.LUT(q, self._photometric_lut(q, ref), dst=f8)
             cv2.multiply(c8, f8, dst=c8, scale=inv255)
@@ -703,13 +729,13 @@ class StereoMatcher:
         # a step (crest edges, where the matching window fattens the foreground) and of
         # rejected neighbours (min_disparity - 1: weak support at the rim of holes).
         ex, ey = self._edge_kernels
-        sx = cv2.filter2D(d16, cv2.CV_16S, ex, dst=self._buf("hi", (h, w), np.int16),
-                          borderType=cv2.BORDER_REPLICATE)
-        sy = cv2.filter2D(d16, cv2.CV_16S, ey, dst=self._buf("lo", (h, w), np.int16),
-                          borderType=cv2.BORDER_REPLICATE)
-        cv2.max(cv2.convertScaleAbs(sx, dst=q8, alpha=0.25),
-                cv2.convertScaleAbs(sy, dst=self._buf("q8b", (h, w), np.uint8), alpha=0.25),
-                dst=q8)
+        sx = cv2.filter2D(d16, cv2.CV_16S, ex, dst=self._buf('hi', (h, w), np.int16), borderType=cv2.BORDER_REPLICATE)
+        sy = cv2.filter2D(d16, cv2.CV_16S, ey, dst=self._buf('lo', (h, w), np.int16), borderType=cv2.BORDER_REPLICATE)
+        cv2.max(
+            cv2.convertScaleAbs(sx, dst=q8, alpha=0.25),
+            cv2.convertScaleAbs(sy, dst=self._buf('q8b', (h, w), np.uint8), alpha=0.25),
+            dst=q8,
+        )
         cv2.LUT(q8, lut_edge, dst=f8)
         cv2.multiply(c8, f8, dst=c8, scale=inv255)
         np.copyto(c8, np.uint8(0), where=~valid)
@@ -781,10 +807,9 @@ class StereoMatcher:
         0.5 m 0.165 -> 0.130 px, at 1 m 0.126 -> 0.074 px; 1.1 m rig at 2 m 0.238 -> 0.226 px.
         """
         t0 = time.perf_counter()
-        g1, g2 = to_mono8(left, "left image"), to_mono8(right, "right image")
+        g1, g2 = to_mono8(left, 'left image'), to_mono8(right, 'right image')
         if g1.shape != g2.shape:
-            raise ValueError(f"image sizes differ: left {g1.shape[1]}x{g1.shape[0]}, "
-                             f"right {g2.shape[1]}x{g2.shape[0]}")
+            raise ValueError(f'image sizes differ: left {g1.shape[1]}x{g1.shape[0]}, right {g2.shape[1]}x{g2.shape[0]}')
         t1 = time.perf_counter()
         a, b = self.rectifier.rectify(g1, g2)  # already reduced by the downscale factor
         if self.geometry.vertical:
@@ -812,8 +837,7 @@ class StereoMatcher:
             full_h, full_w = g1.shape
             size = (full_h, full_w) if self.geometry.vertical else (full_w, full_h)
             d = cv2.resize(d, size, interpolation=cv2.INTER_NEAREST)
-            valid = cv2.resize(valid.view(np.uint8), size,
-                               interpolation=cv2.INTER_NEAREST).view(bool)
+            valid = cv2.resize(valid.view(np.uint8), size, interpolation=cv2.INTER_NEAREST).view(bool)
             conf = cv2.resize(conf, size, interpolation=cv2.INTER_NEAREST)
         if self.geometry.vertical:
             d = cv2.rotate(d, cv2.ROTATE_90_CLOCKWISE)
@@ -822,13 +846,23 @@ class StereoMatcher:
         t4 = time.perf_counter()
         p = self.params
         return StereoResult(
-            disparity=d, valid=valid, confidence=conf, f=self.geometry.f,
-            t=self.geometry.baseline, min_disparity=float(p.min_disparity),
-            max_disparity=float(p.max_disparity), delta_d=float(s) / DPP,
+            disparity=d,
+            valid=valid,
+            confidence=conf,
+            f=self.geometry.f,
+            t=self.geometry.baseline,
+            min_disparity=float(p.min_disparity),
+            max_disparity=float(p.max_disparity),
+            delta_d=float(s) / DPP,
             vertical=self.geometry.vertical,
-            timings={"convert_ms": (t1 - t0) * 1e3, "rectify_ms": (t2 - t1) * 1e3,
-                     "match_ms": (t3 - t2) * 1e3, "confidence_ms": (t4 - t3) * 1e3,
-                     "total_ms": (t4 - t0) * 1e3})
+            timings={
+                'convert_ms': (t1 - t0) * 1e3,
+                'rectify_ms': (t2 - t1) * 1e3,
+                'match_ms': (t3 - t2) * 1e3,
+                'confidence_ms': (t4 - t3) * 1e3,
+                'total_ms': (t4 - t0) * 1e3,
+            },
+        )
 
 
 # --------------------------------------------------------------------------- geometry
@@ -838,16 +872,15 @@ def depth_from_disparity(disparity: np.ndarray, f: float, baseline: float) -> np
     f in px (along the baseline direction), baseline in m, disparity in px.
     """
     if not (f > 0 and baseline > 0):
-        raise ValueError(f"depth: need f > 0 and baseline > 0, got f={f}, baseline={baseline}")
+        raise ValueError(f'depth: need f > 0 and baseline > 0, got f={f}, baseline={baseline}')
     d = np.asarray(disparity, dtype=np.float32)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide='ignore', invalid='ignore'):
         z = np.float32(f * baseline) / d
     z[~(d > 0)] = np.nan
     return z
 
 
-def disparity_to_points(disparity: np.ndarray, P_left, baseline: float,
-                        vertical: bool = False) -> np.ndarray:
+def disparity_to_points(disparity: np.ndarray, P_left, baseline: float, vertical: bool = False) -> np.ndarray:
     """HxWx3 float32 points (x right, y down, z forward; m) in the first camera's
     rectified optical frame; NaN where the disparity is invalid or <= 0.
 
@@ -857,10 +890,10 @@ def disparity_to_points(disparity: np.ndarray, P_left, baseline: float,
     P = np.asarray(P_left, dtype=np.float64).reshape(3, 4)
     d = np.asarray(disparity, dtype=np.float32)
     if d.ndim != 2 or d.size == 0:
-        raise ValueError(f"disparity_to_points: need a non-empty HxW disparity, got {d.shape}")
+        raise ValueError(f'disparity_to_points: need a non-empty HxW disparity, got {d.shape}')
     fx, fy, cx, cy = P[0, 0], P[1, 1], P[0, 2], P[1, 2]
     if fx <= 0 or fy <= 0:
-        raise ValueError(f"disparity_to_points: P_left needs fx, fy > 0 (got {fx}, {fy})")
+        raise ValueError(f'disparity_to_points: P_left needs fx, fy > 0 (got {fx}, {fy})')
     z = depth_from_disparity(d, fy if vertical else fx, baseline)
     h, w = d.shape
     u = np.arange(w, dtype=np.float32)[None, :]

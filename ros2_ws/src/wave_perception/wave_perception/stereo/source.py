@@ -21,6 +21,7 @@ Clocks: every stream takes ``clock() -> int`` (ns; the node passes its ROS clock
 YAMLs read by :func:`wave_perception.stereo.calibration.read_camera_yaml`; :func:`load_calibration` also checks that
 their size matches the frames.
 """
+
 from __future__ import annotations
 
 import os
@@ -45,24 +46,24 @@ Clock = Callable[[], int]
 class SourceParams:
     """What the stereo source node reads from (its ROS parameters)."""
 
-    mode: str = 'v4l2_sbs'          # 'v4l2_pair' | 'v4l2_sbs' | 'video_sbs' | 'video_pair' | 'test_pattern'
-    left: str = '/dev/video0'       # left (first) camera: V4L2 index or device path, or video file; the sbs input
-    right: str = ''                 # right (second) camera or video file (pair modes only)
-    width: int = 0                  # px, per-camera image width asked of the device (sbs: device gives 2x); 0 = default
-    height: int = 0                 # px, image height asked of the device; 0 = device default
-    fps: float = 0.0                # Hz asked of the device (test_pattern: frame rate); 0 = device or file default
-    fourcc: str = ''                # V4L2 pixel format to ask for, e.g. 'MJPG' or 'YUYV'; '' = driver default
-    left_calibration: str = ''      # ROS camera_calibration YAML of the left camera; '' = uncalibrated (K zeros)
-    right_calibration: str = ''     # ROS camera_calibration YAML of the right camera; '' = uncalibrated (K zeros)
-    encoding: str = 'bgr8'          # published image encoding: 'bgr8' or 'mono8'
-    loop: bool = False              # video modes: restart the file(s) at the end instead of ending
-    realtime: bool = True           # video modes: publish each frame at its file time (False: as fast as possible)
-    left_frame_id: str = 'stereo_left_optical'    # header.frame_id of the left image and camera_info
+    mode: str = 'v4l2_sbs'  # 'v4l2_pair' | 'v4l2_sbs' | 'video_sbs' | 'video_pair' | 'test_pattern'
+    left: str = '/dev/video0'  # left (first) camera: V4L2 index or device path, or video file; the sbs input
+    right: str = ''  # right (second) camera or video file (pair modes only)
+    width: int = 0  # px, per-camera image width asked of the device (sbs: device gives 2x); 0 = default
+    height: int = 0  # px, image height asked of the device; 0 = device default
+    fps: float = 0.0  # Hz asked of the device (test_pattern: frame rate); 0 = device or file default
+    fourcc: str = ''  # V4L2 pixel format to ask for, e.g. 'MJPG' or 'YUYV'; '' = driver default
+    left_calibration: str = ''  # ROS camera_calibration YAML of the left camera; '' = uncalibrated (K zeros)
+    right_calibration: str = ''  # ROS camera_calibration YAML of the right camera; '' = uncalibrated (K zeros)
+    encoding: str = 'bgr8'  # published image encoding: 'bgr8' or 'mono8'
+    loop: bool = False  # video modes: restart the file(s) at the end instead of ending
+    realtime: bool = True  # video modes: publish each frame at its file time (False: as fast as possible)
+    left_frame_id: str = 'stereo_left_optical'  # header.frame_id of the left image and camera_info
     right_frame_id: str = 'stereo_right_optical'  # header.frame_id of the right image and camera_info
-    reopen_delay: float = 1.0       # s to wait before reopening a device whose read failed
-    max_skew: float = 0.0           # s, drop pairs whose left/right capture times differ by more; 0 = keep all
+    reopen_delay: float = 1.0  # s to wait before reopening a device whose read failed
+    max_skew: float = 0.0  # s, drop pairs whose left/right capture times differ by more; 0 = keep all
     driver_timestamps: bool = True  # V4L2: stamp with the driver's buffer time when it is on the monotonic clock
-    buffers: int = 0                # V4L2 buffers to ask for (fewer = fresher frames when reading slowly); 0 = default
+    buffers: int = 0  # V4L2 buffers to ask for (fewer = fresher frames when reading slowly); 0 = default
 
     def __post_init__(self) -> None:
         if self.mode not in MODES:
@@ -84,11 +85,11 @@ class SourceParams:
 class StereoFrame:
     """One stereo pair with its capture time."""
 
-    left: np.ndarray        # left image, HxWx3 BGR or HxW mono (px)
-    right: np.ndarray       # right image, same size and type as left
-    stamp_ns: int           # capture time of the pair on the source's clock, ns
-    skew_ns: int = 0        # right capture time - left capture time, ns (0 for one side-by-side readout)
-    index: int = 0          # frames delivered by this source before this one
+    left: np.ndarray  # left image, HxWx3 BGR or HxW mono (px)
+    right: np.ndarray  # right image, same size and type as left
+    stamp_ns: int  # capture time of the pair on the source's clock, ns
+    skew_ns: int = 0  # right capture time - left capture time, ns (0 for one side-by-side readout)
+    index: int = 0  # frames delivered by this source before this one
 
 
 class EndOfInput(Exception):
@@ -117,16 +118,19 @@ def read_calibration(path: str, side: str = 'left') -> CameraCalibration:
     return read_camera_yaml(path)
 
 
-def check_calibration(cal: CameraCalibration, width: int, height: int, side: str = 'left',
-                      path: str = '') -> CameraCalibration:
+def check_calibration(
+    cal: CameraCalibration, width: int, height: int, side: str = 'left', path: str = ''
+) -> CameraCalibration:
     """``cal`` if it was made for ``width`` x ``height`` images (px), else ValueError naming both sizes.
 
     A calibration of another resolution would silently give wrong ranges, so it is refused.
     """
     if (cal.width, cal.height) != (width, height):
-        raise ValueError(f'{side} calibration {path or cal.camera_name} is for {cal.width}x{cal.height} images but '
-                         f'the {side} frames are {width}x{height} (recalibrate, or ask the camera for '
-                         f'{cal.width}x{cal.height})')
+        raise ValueError(
+            f'{side} calibration {path or cal.camera_name} is for {cal.width}x{cal.height} images but '
+            f'the {side} frames are {width}x{height} (recalibrate, or ask the camera for '
+            f'{cal.width}x{cal.height})'
+        )
     return cal
 
 
@@ -143,7 +147,7 @@ def split_side_by_side(frame: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     w = frame.shape[1]
     if w % 2:
         raise ValueError(f'side-by-side frame has an odd width {w}: not two cameras side by side')
-    return frame[:, : w // 2], frame[:, w // 2:]
+    return frame[:, : w // 2], frame[:, w // 2 :]
 
 
 def convert_encoding(image: np.ndarray, encoding: str) -> np.ndarray:
@@ -171,8 +175,9 @@ def _device(spec: str) -> int | str:
 
 
 # ============================================================================ live devices
-def v4l2_opener(device: str, width: int = 0, height: int = 0, fps: float = 0.0, fourcc: str = '',
-                buffers: int = 0) -> Opener:
+def v4l2_opener(
+    device: str, width: int = 0, height: int = 0, fps: float = 0.0, fourcc: str = '', buffers: int = 0
+) -> Opener:
     """An opener of V4L2 ``device`` (index or path) asking for the given format (0/'' = driver default)."""
     dev = _device(device)
 
@@ -205,9 +210,16 @@ class CameraStream:
     or retrieve releases the device, is reported in ``events`` and is retried after ``reopen_delay_s``.
     """
 
-    def __init__(self, name: str, opener: Opener, clock: Clock = time.time_ns, reopen_delay_s: float = 1.0,
-                 driver_timestamps: bool = True, sleep: Callable[[float], None] = time.sleep,
-                 monotonic_ns: Clock = time.monotonic_ns) -> None:
+    def __init__(
+        self,
+        name: str,
+        opener: Opener,
+        clock: Clock = time.time_ns,
+        reopen_delay_s: float = 1.0,
+        driver_timestamps: bool = True,
+        sleep: Callable[[float], None] = time.sleep,
+        monotonic_ns: Clock = time.monotonic_ns,
+    ) -> None:
         self.name = name
         self._opener = opener
         self._clock = clock
@@ -216,13 +228,13 @@ class CameraStream:
         self.reopen_delay_s = reopen_delay_s
         self.driver_timestamps = driver_timestamps
         self.cap: VideoCaptureLike | None = None
-        self.events: deque[str] = deque(maxlen=100)   # human-readable reports for the node's log
-        self.opens = 0           # successful opens
-        self.losses = 0          # failed reads/opens that made the stream release the device
-        self.frames = 0          # frames retrieved
+        self.events: deque[str] = deque(maxlen=100)  # human-readable reports for the node's log
+        self.opens = 0  # successful opens
+        self.losses = 0  # failed reads/opens that made the stream release the device
+        self.frames = 0  # frames retrieved
         self._retry_at_ns: int | None = None
-        self._failures = 0       # consecutive failures since the last successful open
-        self.stamp_source = 'grab time'   # what the last stamp was: 'driver' or 'grab time'
+        self._failures = 0  # consecutive failures since the last successful open
+        self.stamp_source = 'grab time'  # what the last stamp was: 'driver' or 'grab time'
 
     def _open(self) -> bool:
         now = self._monotonic_ns()
@@ -245,10 +257,11 @@ class CameraStream:
         self.cap = cap
         self.opens += 1
         self._failures = 0
-        w, h, fps = (cap.get(cv2.CAP_PROP_FRAME_WIDTH), cap.get(cv2.CAP_PROP_FRAME_HEIGHT),
-                     cap.get(cv2.CAP_PROP_FPS))
-        self.events.append(f'{self.name}: opened ({w:.0f}x{h:.0f} at {fps:.1f} Hz)'
-                           + (f', reopen {self.opens - 1}' if self.opens > 1 else ''))
+        w, h, fps = (cap.get(cv2.CAP_PROP_FRAME_WIDTH), cap.get(cv2.CAP_PROP_FRAME_HEIGHT), cap.get(cv2.CAP_PROP_FPS))
+        self.events.append(
+            f'{self.name}: opened ({w:.0f}x{h:.0f} at {fps:.1f} Hz)'
+            + (f', reopen {self.opens - 1}' if self.opens > 1 else '')
+        )
         return True
 
     def _lost(self, why: str) -> None:
@@ -313,7 +326,7 @@ def video_opener(path: str) -> Opener:
             raise ValueError(f'video file {path}: OpenCV cannot decode it')
         return cap
 
-    open_()   # fail now, with the file's name, rather than at the first frame
+    open_()  # fail now, with the file's name, rather than at the first frame
     return open_
 
 
@@ -326,19 +339,18 @@ class VideoStream:
     go on, one frame period after the last one.
     """
 
-    def __init__(self, path: str, loop: bool = False, fps: float = 0.0,
-                 opener: Opener | None = None) -> None:
+    def __init__(self, path: str, loop: bool = False, fps: float = 0.0, opener: Opener | None = None) -> None:
         self.path = path
         self.loop = loop
         self._opener = opener or video_opener(path)
         self.cap = self._opener()
         file_fps = self.cap.get(cv2.CAP_PROP_FPS)
         self.fps = fps or (file_fps if file_fps and np.isfinite(file_fps) and file_fps > 0 else 30.0)
-        self.frames = 0              # frames read (over all loops)
-        self.loops = 0               # completed passes through the file
-        self._index = 0              # frame index in the current pass
+        self.frames = 0  # frames read (over all loops)
+        self.loops = 0  # completed passes through the file
+        self._index = 0  # frame index in the current pass
         self._first_ms: float | None = None
-        self._offset_ns = 0          # media time at the start of the current pass
+        self._offset_ns = 0  # media time at the start of the current pass
         self._last_ns = -1
 
     def read(self) -> tuple[np.ndarray, int]:
@@ -379,7 +391,7 @@ class MediaClock:
         self._clock = clock
         self._sleep = sleep
         self.realtime = realtime
-        self.start_ns: int | None = None   # clock time of file time 0
+        self.start_ns: int | None = None  # clock time of file time 0
 
     def stamp(self, media_ns: int) -> int:
         """Clock time (ns) of file time ``media_ns``, after waiting for it in real-time mode."""
@@ -404,7 +416,7 @@ class StereoSource:
             raise ValueError(f'encoding must be bgr8 or mono8, got {encoding!r}')
         self.encoding = encoding
         self.frames = 0
-        self.skews_ns: deque[int] = deque(maxlen=1000)   # recent right - left capture times
+        self.skews_ns: deque[int] = deque(maxlen=1000)  # recent right - left capture times
 
     def read(self) -> StereoFrame | None:
         raise NotImplementedError
@@ -419,8 +431,10 @@ class StereoSource:
     def _frame(self, left: np.ndarray, right: np.ndarray, stamp_ns: int, skew_ns: int = 0) -> StereoFrame:
         left, right = convert_encoding(left, self.encoding), convert_encoding(right, self.encoding)
         if left.shape != right.shape:
-            raise ValueError(f'left frames are {left.shape[1]}x{left.shape[0]} but right frames '
-                             f'{right.shape[1]}x{right.shape[0]}: ask both for the same size')
+            raise ValueError(
+                f'left frames are {left.shape[1]}x{left.shape[0]} but right frames '
+                f'{right.shape[1]}x{right.shape[0]}: ask both for the same size'
+            )
         f = StereoFrame(left, right, int(stamp_ns), int(skew_ns), self.frames)
         self.frames += 1
         self.skews_ns.append(int(skew_ns))
@@ -448,7 +462,7 @@ class PairSource(StereoSource):
     def __init__(self, left: CameraStream, right: CameraStream, encoding: str = 'bgr8') -> None:
         super().__init__(encoding)
         self.left, self.right = left, right
-        self.incomplete = 0    # grabs where only one device delivered
+        self.incomplete = 0  # grabs where only one device delivered
 
     def read(self) -> StereoFrame | None:
         t_left = self.left.grab()
@@ -517,8 +531,7 @@ class VideoPairSource(StereoSource):
     ``skew_ns`` is the difference of the two files' own frame times (non-zero when their rates differ).
     """
 
-    def __init__(self, left: VideoStream, right: VideoStream, media_clock: MediaClock,
-                 encoding: str = 'bgr8') -> None:
+    def __init__(self, left: VideoStream, right: VideoStream, media_clock: MediaClock, encoding: str = 'bgr8') -> None:
         super().__init__(encoding)
         self.left, self.right, self.media_clock = left, right, media_clock
 
@@ -546,14 +559,14 @@ class SyntheticCapture:
     until a new capture is opened. ``clock`` (ns) is advanced by the frame period per grab when given.
     """
 
-    width: int = 320                # px, per-camera image width
-    height: int = 240               # px, image height
-    disparity: int = 8              # px, u_left - u_right of every point of the plane
-    view: str = 'sbs'               # 'sbs', 'left' or 'right'
-    fps: float = 30.0               # Hz reported as CAP_PROP_FPS
-    fail_after: int | None = None   # grabs after which the device is "unplugged" (None = never)
-    seed: int = 0                   # texture seed
-    frame: int = 0                  # frames grabbed so far (shared by both views when opened with the same index)
+    width: int = 320  # px, per-camera image width
+    height: int = 240  # px, image height
+    disparity: int = 8  # px, u_left - u_right of every point of the plane
+    view: str = 'sbs'  # 'sbs', 'left' or 'right'
+    fps: float = 30.0  # Hz reported as CAP_PROP_FPS
+    fail_after: int | None = None  # grabs after which the device is "unplugged" (None = never)
+    seed: int = 0  # texture seed
+    frame: int = 0  # frames grabbed so far (shared by both views when opened with the same index)
     _opened: bool = field(default=True, repr=False)
     _grabbed: int = field(default=0, repr=False)
 
@@ -561,8 +574,9 @@ class SyntheticCapture:
         if self.view not in ('sbs', 'left', 'right'):
             raise ValueError(f"view must be 'sbs', 'left' or 'right', got {self.view!r}")
         rng = np.random.default_rng(self.seed)
-        tex = cv2.GaussianBlur(rng.random((self.height * 2, self.width + self.disparity)).astype(np.float32),
-                               (0, 0), 1.5)
+        tex = cv2.GaussianBlur(
+            rng.random((self.height * 2, self.width + self.disparity)).astype(np.float32), (0, 0), 1.5
+        )
         self._texture = cv2.normalize(tex, None, 20, 235, cv2.NORM_MINMAX).astype(np.uint8)
 
     def isOpened(self) -> bool:
@@ -581,7 +595,7 @@ class SyntheticCapture:
         tex = self._texture[rows % self._texture.shape[0]]
         d = self.disparity
         # a texture point at column x is at u = x in the left image and at u = x - d in the right one
-        img = tex[:, :self.width] if view == 'left' else tex[:, d:d + self.width]
+        img = tex[:, : self.width] if view == 'left' else tex[:, d : d + self.width]
         img = np.dstack([img] * 3)
         img[:4, :4] = k % 256
         return img
@@ -604,7 +618,7 @@ class SyntheticCapture:
             return float(self.height)
         if prop == cv2.CAP_PROP_FPS:
             return float(self.fps)
-        return 0.0   # POS_MSEC: no driver timestamp
+        return 0.0  # POS_MSEC: no driver timestamp
 
     def set(self, prop: int, value: float) -> bool:  # noqa: ARG002
         return False
@@ -616,11 +630,19 @@ class SyntheticCapture:
 class TestPatternSource(StereoSource):
     """A synthetic side-by-side camera at ``fps`` paced on ``clock`` (for graph smoke tests without hardware)."""
 
-    __test__ = False   # not a pytest class
+    __test__ = False  # not a pytest class
 
-    def __init__(self, width: int = 640, height: int = 360, fps: float = 10.0, disparity: int = 16,
-                 encoding: str = 'bgr8', clock: Clock = time.time_ns, realtime: bool = True,
-                 sleep: Callable[[float], None] = time.sleep) -> None:
+    def __init__(
+        self,
+        width: int = 640,
+        height: int = 360,
+        fps: float = 10.0,
+        disparity: int = 16,
+        encoding: str = 'bgr8',
+        clock: Clock = time.time_ns,
+        realtime: bool = True,
+        sleep: Callable[[float], None] = time.sleep,
+    ) -> None:
         super().__init__(encoding)
         self.capture = SyntheticCapture(width, height, disparity, 'sbs', fps)
         self.media_clock = MediaClock(clock, realtime, sleep)
@@ -634,12 +656,23 @@ class TestPatternSource(StereoSource):
 
 
 # ============================================================================ factory
-def open_source(p: SourceParams, clock: Clock = time.time_ns, sleep: Callable[[float], None] = time.sleep,
-                monotonic_ns: Clock = time.monotonic_ns) -> StereoSource:
+def open_source(
+    p: SourceParams,
+    clock: Clock = time.time_ns,
+    sleep: Callable[[float], None] = time.sleep,
+    monotonic_ns: Clock = time.monotonic_ns,
+) -> StereoSource:
     """The source ``p`` describes; ValueError for a missing video file (live devices are retried instead)."""
     if p.mode == 'test_pattern':
-        return TestPatternSource(p.width or 640, p.height or 360, p.fps or 10.0, encoding=p.encoding,
-                                 clock=clock, realtime=p.realtime, sleep=sleep)
+        return TestPatternSource(
+            p.width or 640,
+            p.height or 360,
+            p.fps or 10.0,
+            encoding=p.encoding,
+            clock=clock,
+            realtime=p.realtime,
+            sleep=sleep,
+        )
     if p.mode in ('video_sbs', 'video_pair'):
         media = MediaClock(clock, p.realtime, sleep)
         left = VideoStream(p.left, p.loop, p.fps)
@@ -648,12 +681,20 @@ def open_source(p: SourceParams, clock: Clock = time.time_ns, sleep: Callable[[f
         return VideoPairSource(left, VideoStream(p.right, p.loop, p.fps), media, p.encoding)
 
     def stream(name: str, device: str, width: int) -> CameraStream:
-        return CameraStream(name, v4l2_opener(device, width, p.height, p.fps, p.fourcc, p.buffers), clock,
-                            p.reopen_delay, p.driver_timestamps, sleep, monotonic_ns)
+        return CameraStream(
+            name,
+            v4l2_opener(device, width, p.height, p.fps, p.fourcc, p.buffers),
+            clock,
+            p.reopen_delay,
+            p.driver_timestamps,
+            sleep,
+            monotonic_ns,
+        )
 
     if p.mode == 'v4l2_sbs':
         return SideBySideSource(stream(f'camera {p.left}', p.left, 2 * p.width), p.encoding)
-    return PairSource(stream(f'left camera {p.left}', p.left, p.width),
-                      stream(f'right camera {p.right}', p.right, p.width), p.encoding)
-
-
+    return PairSource(
+        stream(f'left camera {p.left}', p.left, p.width),
+        stream(f'right camera {p.right}', p.right, p.width),
+        p.encoding,
+    )

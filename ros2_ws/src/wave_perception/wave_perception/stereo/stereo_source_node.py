@@ -14,6 +14,7 @@ the executor between frames. A lost device is reported and reopened after ``reop
 ends (without ``loop``) ends the node with exit code 0; bad parameters or a calibration for another image
 size end it with exit code 2 and a one-line error.
 """
+
 from __future__ import annotations
 
 import sys
@@ -40,7 +41,7 @@ from wave_perception.stereo.source import (
     read_calibration,
 )
 
-STATUS_PERIOD_S = 10.0   # s between status lines (rate, skew, device losses)
+STATUS_PERIOD_S = 10.0  # s between status lines (rate, skew, device losses)
 
 
 def uncalibrated_info(width: int, height: int, header: Header) -> CameraInfo:
@@ -64,21 +65,38 @@ class StereoSourceNode(Node):
     def __init__(self, source: StereoSource | None = None, **node_kwargs) -> None:
         super().__init__('stereo_source', **node_kwargs)
         values = declare_parameters_from(self, SourceParams())
-        self.params = SourceParams(**values)   # ValueError on bad values: the node does not start
+        self.params = SourceParams(**values)  # ValueError on bad values: the node does not start
         p = self.params
         # read the YAMLs now so a missing or malformed file stops the node before any camera is opened;
         # their sizes are checked against the first frame
-        self.calibrations = {side: read_calibration(path, side) if path else None
-                             for side, path in (('left', p.left_calibration), ('right', p.right_calibration))}
+        self.calibrations = {
+            side: read_calibration(path, side) if path else None
+            for side, path in (('left', p.left_calibration), ('right', p.right_calibration))
+        }
         self.source = source or open_source(p, clock=lambda: self.get_clock().now().nanoseconds)
         self.frame_ids = {'left': p.left_frame_id, 'right': p.right_frame_id}
         d = self.declare_parameter
-        self.wait_for_subscribers = float(d('wait_for_subscribers', 0.0, ParameterDescriptor(
-            description='s to wait, before the first frame, until the image topics and wait_topics have a '
-                        'subscriber (0 = do not wait)')).value)
-        self.wait_topics = [t for t in d('wait_topics', [''], ParameterDescriptor(
-            description='other topics that must have a subscriber first (outputs a recorder must catch)')).value
-                            if t]
+        self.wait_for_subscribers = float(
+            d(
+                'wait_for_subscribers',
+                0.0,
+                ParameterDescriptor(
+                    description='s to wait, before the first frame, until the image topics and wait_topics have a '
+                    'subscriber (0 = do not wait)'
+                ),
+            ).value
+        )
+        self.wait_topics = [
+            t
+            for t in d(
+                'wait_topics',
+                [''],
+                ParameterDescriptor(
+                    description='other topics that must have a subscriber first (outputs a recorder must catch)'
+                ),
+            ).value
+            if t
+        ]
         self.drops = InputDrops(self)
         self._info_templates: dict[str, CameraInfo] | None = None
         self.frames = 0
@@ -88,11 +106,13 @@ class StereoSourceNode(Node):
 
         sensor = qos_profile_sensor_data
         self.image_pubs = {s: self.create_publisher(Image, f'stereo/{s}/image_raw', sensor) for s in ('left', 'right')}
-        self.info_pubs = {s: self.create_publisher(CameraInfo, f'stereo/{s}/camera_info', sensor)
-                          for s in ('left', 'right')}
+        self.info_pubs = {
+            s: self.create_publisher(CameraInfo, f'stereo/{s}/camera_info', sensor) for s in ('left', 'right')
+        }
         where = p.left if p.mode.endswith('sbs') else f'{p.left} + {p.right}'
-        self.get_logger().info(f'{p.mode} from {where if p.mode != "test_pattern" else "a synthetic pattern"}, '
-                               f'{p.encoding}')
+        self.get_logger().info(
+            f'{p.mode} from {where if p.mode != "test_pattern" else "a synthetic pattern"}, {p.encoding}'
+        )
 
     # ------------------------------------------------------------------ calibration
     def _infos_for(self, frame: StereoFrame) -> dict[str, CameraInfo]:
@@ -111,7 +131,8 @@ class StereoSourceNode(Node):
                 self.get_logger().warning(
                     f'no calibration YAML for the {" and ".join(missing)} camera: publishing camera_info with '
                     f'K = 0, so the disparity and wave nodes drop these frames as uncalibrated '
-                    f'(set {", ".join(m + "_calibration" for m in missing)})')
+                    f'(set {", ".join(m + "_calibration" for m in missing)})'
+                )
             self._info_templates = infos
         return self._info_templates
 
@@ -134,7 +155,7 @@ class StereoSourceNode(Node):
                     self.get_logger().info(event)
         if frame is not None:
             if self.frames == 0:
-                self._status_t = time.monotonic()   # rates from the first frame, not from start-up
+                self._status_t = time.monotonic()  # rates from the first frame, not from start-up
             self.publish(frame)
         self._status()
         return True
@@ -143,8 +164,10 @@ class StereoSourceNode(Node):
         """Publish a pair: both images and camera_infos with the pair's stamp."""
         max_skew_ns = int(self.params.max_skew * 1e9)
         if max_skew_ns and abs(frame.skew_ns) > max_skew_ns:
-            self.drops.drop('stereo/right/image_raw', f'left/right capture times differ by more than '
-                            f'{self.params.max_skew * 1e3:g} ms (parameter max_skew)')
+            self.drops.drop(
+                'stereo/right/image_raw',
+                f'left/right capture times differ by more than {self.params.max_skew * 1e3:g} ms (parameter max_skew)',
+            )
             return
         infos = self._infos_for(frame)
         stamp = time_from_ns(frame.stamp_ns)
@@ -152,8 +175,12 @@ class StereoSourceNode(Node):
         # camera_info first: a node that pairs an image with the latest camera_info then has it already
         for side in ('left', 'right'):
             template = infos[side]
-            info = CameraInfo(header=headers[side], width=template.width, height=template.height,
-                              distortion_model=template.distortion_model)
+            info = CameraInfo(
+                header=headers[side],
+                width=template.width,
+                height=template.height,
+                distortion_model=template.distortion_model,
+            )
             info.d, info.k, info.r, info.p = template.d, template.k, template.r, template.p
             self.info_pubs[side].publish(info)
         for side, image in (('left', frame.left), ('right', frame.right)):
@@ -167,8 +194,10 @@ class StereoSourceNode(Node):
         rate = (self.frames - self._status_frames) / (now - self._status_t)
         med, worst = self.source.skew_stats_ms()
         skew = f', left/right skew median {med:.1f} ms, max {worst:.1f} ms' if self.params.mode == 'v4l2_pair' else ''
-        self.get_logger().info(f'{self.frames} pairs published, {rate:.1f} Hz{skew}'
-                               + (f', {self.drops.total} dropped' if self.drops.total else ''))
+        self.get_logger().info(
+            f'{self.frames} pairs published, {rate:.1f} Hz{skew}'
+            + (f', {self.drops.total} dropped' if self.drops.total else '')
+        )
         self._status_t, self._status_frames = now, self.frames
 
     def _unsubscribed(self) -> list[str]:

@@ -11,6 +11,7 @@ Time comes from --rate when it is given or when the file has one column.
 
 print_tables() and write_outputs() are reused by the tank / bag tools.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -49,16 +50,14 @@ def read_columns(path: str) -> np.ndarray:
                     continue
                 raise ValueError(f'{path}:{lineno}: not a number in {text[:60]!r}') from None
             if rows and len(values) != len(rows[0]):
-                raise ValueError(f'{path}:{lineno}: {len(values)} columns, expected '
-                                 f'{len(rows[0])}')
+                raise ValueError(f'{path}:{lineno}: {len(values)} columns, expected {len(rows[0])}')
             rows.append(values)
     if not rows:
         raise ValueError(f'{path}: no numeric rows')
     return np.array(rows, dtype=float)
 
 
-def series_from_table(table: np.ndarray, column: int | None,
-                      rate: float | None) -> tuple[np.ndarray, np.ndarray]:
+def series_from_table(table: np.ndarray, column: int | None, rate: float | None) -> tuple[np.ndarray, np.ndarray]:
     """(t s, eta m) from a numeric table following the CLI rules."""
     ncols = table.shape[1]
     col = (1 if ncols >= 2 else 0) if column is None else column
@@ -80,22 +79,35 @@ def series_from_table(table: np.ndarray, column: int | None,
 # output
 
 
-_ELEV_COLS = (('Min. el.', 'min', True), ('Max. el.', 'max', True),
-              ('St. Dev.', 'std', True), ('Skewness', 'skewness', False),
-              ('Kurtosis', 'kurtosis', False))
-_WAVE_COLS = (('Nwaves', 'n_waves', None), ('Hmax', 'hmax', True),
-              ('Hmean', 'hmean', True), ('Tmean', 'tmean', False),
-              ('Hrms', 'hrms', True), ('H1/10', 'h1_10', True),
-              ('T1/10', 't1_10', False), ('H1/3', 'h1_3', True),
-              ('T1/3', 't1_3', False))
-_SPEC_COLS = (('Hm0', 'hm0', True), ('Tp', 'tp', False), ('fp', 'fp', False),
-              ('Tm01', 'tm01', False), ('Tm02', 'tm02', False))
-_TIME_UNITS = {'tp': 's', 'fp': 'Hz', 'tm01': 's', 'tm02': 's', 'tmean': 's',
-               't1_10': 's', 't1_3': 's'}
+_ELEV_COLS = (
+    ('Min. el.', 'min', True),
+    ('Max. el.', 'max', True),
+    ('St. Dev.', 'std', True),
+    ('Skewness', 'skewness', False),
+    ('Kurtosis', 'kurtosis', False),
+)
+_WAVE_COLS = (
+    ('Nwaves', 'n_waves', None),
+    ('Hmax', 'hmax', True),
+    ('Hmean', 'hmean', True),
+    ('Tmean', 'tmean', False),
+    ('Hrms', 'hrms', True),
+    ('H1/10', 'h1_10', True),
+    ('T1/10', 't1_10', False),
+    ('H1/3', 'h1_3', True),
+    ('T1/3', 't1_3', False),
+)
+_SPEC_COLS = (
+    ('Hm0', 'hm0', True),
+    ('Tp', 'tp', False),
+    ('fp', 'fp', False),
+    ('Tm01', 'tm01', False),
+    ('Tm02', 'tm02', False),
+)
+_TIME_UNITS = {'tp': 's', 'fp': 'Hz', 'tm01': 's', 'tm02': 's', 'tmean': 's', 't1_10': 's', 't1_3': 's'}
 
 
-def _table(title: str, cols: tuple, results: dict[str, SeaStateResult],
-           unit: str, scale: float) -> list[str]:
+def _table(title: str, cols: tuple, results: dict[str, SeaStateResult], unit: str, scale: float) -> list[str]:
     heads = ['Instrument']
     for label, key, is_len in cols:
         u = unit if is_len else _TIME_UNITS.get(key, '')
@@ -108,8 +120,7 @@ def _table(title: str, cols: tuple, results: dict[str, SeaStateResult],
             if is_len is None:
                 cells.append(str(int(v)))
             else:
-                cells.append(f'{v * scale:.{2 if unit == "mm" else 3}f}' if is_len
-                             else f'{v:.3f}')
+                cells.append(f'{v * scale:.{2 if unit == "mm" else 3}f}' if is_len else f'{v:.3f}')
         rows.append(cells)
     widths = [max(len(h), *(len(r[i]) for r in rows)) for i, h in enumerate(heads)]
     line = '  '.join(h.rjust(w) for h, w in zip(heads, widths))
@@ -127,16 +138,13 @@ def format_tables(results: dict[str, SeaStateResult], unit: str = 'm') -> str:
     if not results:
         raise ValueError('no series to tabulate')
     scale = 1000.0 if unit == 'mm' else 1.0
-    lines = _table('STATISTICS OF WATER SURFACE ELEVATIONS (seed Table 2)', _ELEV_COLS,
-                   results, unit, scale)
-    lines += _table('ZERO-UPCROSSING WAVE PARAMETERS (seed Table 3)', _WAVE_COLS,
-                    results, unit, scale)
+    lines = _table('STATISTICS OF WATER SURFACE ELEVATIONS (seed Table 2)', _ELEV_COLS, results, unit, scale)
+    lines += _table('ZERO-UPCROSSING WAVE PARAMETERS (seed Table 3)', _WAVE_COLS, results, unit, scale)
     lines += _table('SPECTRAL PARAMETERS (Welch)', _SPEC_COLS, results, unit, scale)
     return '\n'.join(lines)
 
 
-def print_tables(results: dict[str, SeaStateResult], file: TextIO | None = None,
-                 unit: str = 'm') -> str:
+def print_tables(results: dict[str, SeaStateResult], file: TextIO | None = None, unit: str = 'm') -> str:
     """Print format_tables(results, unit) to file (default stdout); return the text."""
     text = format_tables(results, unit)
     print(text, file=file if file is not None else sys.stdout)
@@ -151,6 +159,7 @@ def write_plots(result: SeaStateResult, plots_dir: str) -> list[str]:
     """Elevation time series, wave-height histogram and log-axis spectrum of one
     series as PNG files in plots_dir; returns the paths."""
     import matplotlib  # imported here so the module loads without a display
+
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
 
@@ -198,8 +207,7 @@ def write_plots(result: SeaStateResult, plots_dir: str) -> list[str]:
     return paths
 
 
-def write_outputs(results: dict[str, SeaStateResult], json_path: str | None,
-                  plots_dir: str | None) -> list[str]:
+def write_outputs(results: dict[str, SeaStateResult], json_path: str | None, plots_dir: str | None) -> list[str]:
     """Write {name: result.to_json_dict()} to json_path and the PNG plots of every
     series to plots_dir (either may be None); return the written paths."""
     written: list[str] = []
@@ -286,8 +294,11 @@ def _reference(text: str) -> str | float:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog=PROG, description='Sea-state statistics of an elevation series '
-                '(zero-upcrossing, WAFO convention, and Welch spectrum).')
+    p = _Parser(
+        prog=PROG,
+        description='Sea-state statistics of an elevation series '
+        '(zero-upcrossing, WAFO convention, and Welch spectrum).',
+    )
     src = p.add_mutually_exclusive_group(required=True)
     src.add_argument('--csv', metavar='FILE', help='text file: time [s] then elevation [m] columns')
     src.add_argument('--bag', metavar='BAG', help='bag with /tank/markers (M1..M9) and /truth/probe (probe)')
@@ -298,12 +309,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument('--nperseg', type=int, help='Welch segment length [samples]')
     p.add_argument('--noverlap', type=int, help='Welch overlap [samples]')
     p.add_argument('--window', default='hann', help='Welch window (default hann)')
-    p.add_argument('--detrend', default='constant',
-                   choices=['constant', 'linear', 'none'], help='Welch detrend')
-    p.add_argument('--reference', type=_reference, default='mean',
-                   help="zero level: 'mean' (default) or a level in m")
-    p.add_argument('--start', default='trough', choices=['trough', 'upcrossing'],
-                   help='first wave: WAFO trough rule (default) or first up-crossing')
+    p.add_argument('--detrend', default='constant', choices=['constant', 'linear', 'none'], help='Welch detrend')
+    p.add_argument('--reference', type=_reference, default='mean', help="zero level: 'mean' (default) or a level in m")
+    p.add_argument(
+        '--start',
+        default='trough',
+        choices=['trough', 'upcrossing'],
+        help='first wave: WAFO trough rule (default) or first up-crossing',
+    )
     p.add_argument('--unit', default='m', choices=['m', 'mm'], help='table unit')
     p.add_argument('--name', default='elevation', help='series name (default elevation)')
     return p
@@ -321,9 +334,16 @@ def main(argv: list[str] | None = None) -> int:
         for name, (t, eta) in series.items():
             try:
                 results[name] = analyse_series(
-                    name, t, eta, nperseg=args.nperseg, noverlap=args.noverlap,
-                    window=args.window, detrend=False if args.detrend == 'none' else args.detrend,
-                    reference=args.reference, start=args.start)
+                    name,
+                    t,
+                    eta,
+                    nperseg=args.nperseg,
+                    noverlap=args.noverlap,
+                    window=args.window,
+                    detrend=False if args.detrend == 'none' else args.detrend,
+                    reference=args.reference,
+                    start=args.start,
+                )
             except ValueError as exc:
                 if len(series) == 1:
                     raise

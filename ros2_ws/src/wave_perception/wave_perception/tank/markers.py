@@ -44,6 +44,7 @@ on the plane below the baseline midpoint).  Pixels: u right, v down.
 Because the plane is fitted to marker *centres*, z = 0 is the still-water level
 of the centres, so the lab z of a marker is the water elevation at it.
 """
+
 from __future__ import annotations
 
 import math
@@ -53,14 +54,26 @@ import cv2
 import numpy as np
 from scipy.optimize import linear_sum_assignment
 
-STATUS_MEASURED = 0      # found in both images this frame (wave_stereo_msgs/MarkerObservation)
+STATUS_MEASURED = 0  # found in both images this frame (wave_stereo_msgs/MarkerObservation)
 STATUS_INTERPOLATED = 1  # not found, filled by interpolation over a short gap
-STATUS_LOST = 2          # not found for longer than max_gap frames; NaN
+STATUS_LOST = 2  # not found for longer than max_gap frames; NaN
 
-__all__ = ['HSVThresholds', 'TrackerParams', 'Candidate', 'StillWaterPlane',
-           'MarkerSeries', 'MarkerTracker', 'segment_box', 'detect_markers',
-           'fit_still_water', 'triangulate_rectified', 'wlss_resolution',
-           'STATUS_MEASURED', 'STATUS_INTERPOLATED', 'STATUS_LOST']
+__all__ = [
+    'HSVThresholds',
+    'TrackerParams',
+    'Candidate',
+    'StillWaterPlane',
+    'MarkerSeries',
+    'MarkerTracker',
+    'segment_box',
+    'detect_markers',
+    'fit_still_water',
+    'triangulate_rectified',
+    'wlss_resolution',
+    'STATUS_MEASURED',
+    'STATUS_INTERPOLATED',
+    'STATUS_LOST',
+]
 
 
 @dataclass
@@ -137,8 +150,9 @@ class TrackerParams:
         1.7 px-radius marker is too noisy (far-row RMS 3.6 mm with it, 3.2
         without, on the Test C simulation).
         """
-        return cls(open_kernel_px=0, min_area_px=2, init_min_area_px=4,
-                   box_half_px=10, gate_px=6.0, occlusion_correction=False)
+        return cls(
+            open_kernel_px=0, min_area_px=2, init_min_area_px=4, box_half_px=10, gate_px=6.0, occlusion_correction=False
+        )
 
     def validate(self) -> None:
         self.hsv.validate()
@@ -166,7 +180,7 @@ class Candidate:
     radius: float
     method: str
     weight: float = float('nan')  # sum of centroid weights (visible area, px^2)
-    v_top: float = float('nan')   # centre row from the top edge (see _top_edge_centre)
+    v_top: float = float('nan')  # centre row from the top edge (see _top_edge_centre)
 
 
 def _red_mask(hsv: np.ndarray, th: HSVThresholds) -> np.ndarray:
@@ -212,8 +226,7 @@ def _chroma(rgb: np.ndarray) -> np.ndarray:
     return c[..., 0] - 0.5 * (c[..., 1] + c[..., 2])
 
 
-def _weighted_centroid(blob: np.ndarray, raw: np.ndarray, chroma: np.ndarray
-                       ) -> tuple[float, float, float] | None:
+def _weighted_centroid(blob: np.ndarray, raw: np.ndarray, chroma: np.ndarray) -> tuple[float, float, float] | None:
     """Intensity-weighted centroid (u, v, weight sum) of one blob in a crop.
 
     The blob is closed (fills the white specular hole, which has no red) and
@@ -234,7 +247,7 @@ def _weighted_centroid(blob: np.ndarray, raw: np.ndarray, chroma: np.ndarray
     if ref <= 0:
         return None
     w = np.clip((chroma - bg) / ref, 0.0, 1.0)
-    w[(closed > 0) & (raw == 0)] = 1.0   # specular hole inside the marker
+    w[(closed > 0) & (raw == 0)] = 1.0  # specular hole inside the marker
     w[~region] = 0.0
     s = float(w.sum())
     if s <= 0:
@@ -265,13 +278,12 @@ def _top_edge_centre(w: np.ndarray, uc: float, vc: float, r: float) -> float:
         du = ui - uc
         if abs(du) >= r:
             continue
-        top = v_ref + 0.5 - float(w[:v_ref + 1, ui].sum())
+        top = v_ref + 0.5 - float(w[: v_ref + 1, ui].sum())
         est.append(top + math.sqrt(r * r - du * du))
     return float(np.mean(est)) if est else float('nan')
 
 
-def segment_box(crop: np.ndarray, params: TrackerParams, radius_px: float | None = None
-                ) -> list[Candidate]:
+def segment_box(crop: np.ndarray, params: TrackerParams, radius_px: float | None = None) -> list[Candidate]:
     """Marker candidates in one RGB search-box crop (coordinates in the crop, px).
 
     Colour first: if the opened HSV mask has exactly one blob of plausible
@@ -288,7 +300,7 @@ def segment_box(crop: np.ndarray, params: TrackerParams, radius_px: float | None
     red = _redness(crop, params.redness_floor)
     chroma = _chroma(crop)
     if radius_px is not None:
-        a_exp = math.pi * radius_px ** 2
+        a_exp = math.pi * radius_px**2
         a_lo, a_hi = max(params.min_area_px, 0.25 * a_exp), 3.0 * a_exp + 4
     else:
         a_lo, a_hi = params.min_area_px, float('inf')
@@ -301,15 +313,24 @@ def segment_box(crop: np.ndarray, params: TrackerParams, radius_px: float | None
         if c is not None:
             area = float(stats[i, cv2.CC_STAT_AREA])
             r = radius_px if radius_px is not None else math.sqrt(area / math.pi)
-            return [Candidate(c[0], c[1], area, math.sqrt(area / math.pi), 'colour',
-                              c[2], _top_edge_centre(c[3], c[0], c[1], r))]
+            return [
+                Candidate(
+                    c[0], c[1], area, math.sqrt(area / math.pi), 'colour', c[2], _top_edge_centre(c[3], c[0], c[1], r)
+                )
+            ]
     if not params.hough:
         return []
     return _hough_candidates(crop, raw, red, chroma, params, radius_px)
 
 
-def _hough_candidates(crop: np.ndarray, raw: np.ndarray, red: np.ndarray, chroma: np.ndarray,
-                      params: TrackerParams, radius_px: float | None) -> list[Candidate]:
+def _hough_candidates(
+    crop: np.ndarray,
+    raw: np.ndarray,
+    red: np.ndarray,
+    chroma: np.ndarray,
+    params: TrackerParams,
+    radius_px: float | None,
+) -> list[Candidate]:
     r_exp = radius_px if radius_px is not None else 5.0
     rmin = max(1, int(math.floor(0.6 * r_exp)))
     rmax = max(rmin + 1, int(math.ceil(1.5 * r_exp)))
@@ -320,9 +341,16 @@ def _hough_candidates(crop: np.ndarray, raw: np.ndarray, red: np.ndarray, chroma
     # Small circles: upsample x2 so the gradient Hough has enough edge pixels.
     img2 = cv2.resize(img, None, fx=2, fy=2, interpolation=cv2.INTER_LINEAR)
     img2 = cv2.GaussianBlur(img2, (3, 3), 0)
-    circles = cv2.HoughCircles(img2, cv2.HOUGH_GRADIENT, dp=1, minDist=2.0 * rmin,
-                               param1=params.hough_param1, param2=params.hough_param2,
-                               minRadius=2 * rmin, maxRadius=2 * rmax)
+    circles = cv2.HoughCircles(
+        img2,
+        cv2.HOUGH_GRADIENT,
+        dp=1,
+        minDist=2.0 * rmin,
+        param1=params.hough_param1,
+        param2=params.hough_param2,
+        minRadius=2 * rmin,
+        maxRadius=2 * rmax,
+    )
     if circles is None:
         return []
     out: list[Candidate] = []
@@ -342,8 +370,17 @@ def _hough_candidates(crop: np.ndarray, raw: np.ndarray, red: np.ndarray, chroma
         # Concentric circles on one marker: keep the first (strongest) one.
         if any(math.hypot(c[0] - o.u, c[1] - o.v) < max(r, o.radius) for o in out):
             continue
-        out.append(Candidate(c[0], c[1], float(disc.sum()), float(r), 'hough', c[2],
-                             _top_edge_centre(c[3], c[0], c[1], radius_px or float(r))))
+        out.append(
+            Candidate(
+                c[0],
+                c[1],
+                float(disc.sum()),
+                float(r),
+                'hough',
+                c[2],
+                _top_edge_centre(c[3], c[0], c[1], radius_px or float(r)),
+            )
+        )
     return out
 
 
@@ -377,8 +414,9 @@ def detect_markers(image: np.ndarray, params: TrackerParams) -> list[Candidate]:
     return out
 
 
-def triangulate_rectified(uv_left: np.ndarray, uv_right: np.ndarray, fx: float, fy: float,
-                          cx: float, cy: float, baseline_m: float) -> np.ndarray:
+def triangulate_rectified(
+    uv_left: np.ndarray, uv_right: np.ndarray, fx: float, fy: float, cx: float, cy: float, baseline_m: float
+) -> np.ndarray:
     """Points (n, 3) in the left rectified optical frame (m) from pixel pairs (n, 2).
 
     Z = fx B / d with d = u_left - u_right (seed Eq. 7); X, Y from the left pixel.
@@ -441,13 +479,12 @@ def fit_still_water(points_cam: np.ndarray, baseline_m: float = 0.0) -> StillWat
     y = np.cross(n, x)
     mid = np.array([baseline_m / 2.0, 0.0, 0.0])
     origin = mid - ((mid - c) @ n) * n
-    return StillWaterPlane(normal=n, point=c, rms_m=rms,
-                           R_lab_cam=np.vstack([x, y, n]), origin_cam=origin)
+    return StillWaterPlane(normal=n, point=c, rms_m=rms, R_lab_cam=np.vstack([x, y, n]), origin_cam=origin)
 
 
-def wlss_resolution(distance_m: float, focal_px: float, baseline_m: float,
-                    beta_rad: float, alpha_rad: float = 0.0, dn_px: float = 1.0
-                    ) -> dict[str, float]:
+def wlss_resolution(
+    distance_m: float, focal_px: float, baseline_m: float, beta_rad: float, alpha_rad: float = 0.0, dn_px: float = 1.0
+) -> dict[str, float]:
     """Resolution of a stereo pair (seed Eq. 2-4), m.
 
     E_xy = D/f dn (Eq. 2); E_z = D^2/(B f) dn (Eq. 3); E_z_lab (Eq. 4, which
@@ -458,10 +495,12 @@ def wlss_resolution(distance_m: float, focal_px: float, baseline_m: float,
         if not (v > 0 and math.isfinite(v)):
             raise ValueError(f'wlss_resolution: {name} must be > 0, got {v!r}')
     exy = distance_m / focal_px * dn_px
-    ez = distance_m ** 2 / (baseline_m * focal_px) * dn_px
-    ezl = math.sqrt((exy * math.sin(alpha_rad)) ** 2
-                    + (exy * math.cos(beta_rad) * math.cos(alpha_rad)) ** 2
-                    + (ez * math.sin(beta_rad) * math.cos(alpha_rad)) ** 2)
+    ez = distance_m**2 / (baseline_m * focal_px) * dn_px
+    ezl = math.sqrt(
+        (exy * math.sin(alpha_rad)) ** 2
+        + (exy * math.cos(beta_rad) * math.cos(alpha_rad)) ** 2
+        + (ez * math.sin(beta_rad) * math.cos(alpha_rad)) ** 2
+    )
     return {'E_xy': exy, 'E_z': ez, 'E_z_lab': ezl}
 
 
@@ -518,8 +557,8 @@ class _Track:
         self.missed = 0
         self.radius = radius
         self.mean = self.pos.copy()
-        self.areas: list[float] = []   # recent visible areas (centroid weight sums)
-        self.k = 0.0                   # calibrated centroid row - top-edge centre row
+        self.areas: list[float] = []  # recent visible areas (centroid weight sums)
+        self.k = 0.0  # calibrated centroid row - top-edge centre row
         self.n_k = 0
 
     def occlusion_corrected_v(self, c: Candidate, ratio: float) -> float:
@@ -569,10 +608,16 @@ class MarkerTracker:
     calibrate_still_water() is called.
     """
 
-    def __init__(self, K_left: np.ndarray, P_right: np.ndarray,
-                 params: TrackerParams | None = None,
-                 boxes_left: np.ndarray | None = None, boxes_right: np.ndarray | None = None,
-                 names: list[str] | None = None, plane: StillWaterPlane | None = None) -> None:
+    def __init__(
+        self,
+        K_left: np.ndarray,
+        P_right: np.ndarray,
+        params: TrackerParams | None = None,
+        boxes_left: np.ndarray | None = None,
+        boxes_right: np.ndarray | None = None,
+        names: list[str] | None = None,
+        plane: StillWaterPlane | None = None,
+    ) -> None:
         self.params = params or TrackerParams()
         self.params.validate()
         K = np.asarray(K_left, dtype=float)
@@ -597,8 +642,8 @@ class MarkerTracker:
                 raise ValueError('MarkerTracker: boxes_left and boxes_right must both be (m, 2), m >= 1')
             self.tracks = [[_Track(u, v, None) for u, v in bl], [_Track(u, v, None) for u, v in br]]
         self._stamps: list[int] = []
-        self._uv: list[np.ndarray] = []      # (2, m, 2) per frame, NaN when missing
-        self._failures: list[tuple[np.ndarray, np.ndarray]] = []   # cumulative (left, right) per frame
+        self._uv: list[np.ndarray] = []  # (2, m, 2) per frame, NaN when missing
+        self._failures: list[tuple[np.ndarray, np.ndarray]] = []  # cumulative (left, right) per frame
         self._method = {'colour': 0, 'hough': 0}
         self._popped = 0  # frames already returned by pop_final()
 
@@ -646,8 +691,10 @@ class MarkerTracker:
             else:
                 rows[-1].append(ab)
         ordered = [ab for row in rows for ab in sorted(row, key=lambda ab: ab[0].u)]
-        self.tracks = [[_Track(a.u, a.v, a.radius) for a, _ in ordered],
-                       [_Track(b.u, b.v, b.radius) for _, b in ordered]]
+        self.tracks = [
+            [_Track(a.u, a.v, a.radius) for a, _ in ordered],
+            [_Track(b.u, b.v, b.radius) for _, b in ordered],
+        ]
         return len(ordered)
 
     # ------------------------------------------------------------- per frame
@@ -707,8 +754,7 @@ class MarkerTracker:
         """Process one rectified RGB stereo pair; returns (m, 3) camera-frame points (NaN: missing)."""
         for name, im in (('left', left), ('right', right)):
             if im.ndim != 3 or im.shape[2] != 3 or im.dtype != np.uint8:
-                raise ValueError(f'MarkerTracker.update: {name} must be RGB uint8, '
-                                 f'got {im.dtype} {im.shape}')
+                raise ValueError(f'MarkerTracker.update: {name} must be RGB uint8, got {im.dtype} {im.shape}')
         if left.shape != right.shape:
             raise ValueError(f'MarkerTracker.update: image sizes differ {left.shape} vs {right.shape}')
         if self._stamps and stamp_ns <= self._stamps[-1]:
@@ -742,7 +788,7 @@ class MarkerTracker:
     def _append_frame(self, uv: np.ndarray) -> None:
         """Store one frame's (2, m, 2) positions and the running failure counts up to it
         (so that publishing a frame costs the same after an hour as after a second)."""
-        missing = np.isnan(uv[:, :, 0]).astype(np.int64)          # (2, m)
+        missing = np.isnan(uv[:, :, 0]).astype(np.int64)  # (2, m)
         prev = self._failures[-1] if self._failures else (np.zeros(uv.shape[1], np.int64),) * 2
         self._failures.append((prev[0] + missing[0], prev[1] + missing[1]))
         self._uv.append(uv)
@@ -804,7 +850,7 @@ class MarkerTracker:
         Returns None when no new frame is final.
         """
         n = len(self._uv)
-        last = n - (self.params.max_gap + 1)        # exclusive end of final frames
+        last = n - (self.params.max_gap + 1)  # exclusive end of final frames
         if last <= self._popped:
             return None
         # A window starting max_gap + 1 frames before the first new frame sees
@@ -816,12 +862,12 @@ class MarkerTracker:
 
     def _series(self, w0: int, w1: int, keep0: int, keep1: int | None = None) -> MarkerSeries:
         """Gap-filled series over frames [w0, w1), returning rows [keep0, keep1) of it."""
-        uv = np.array(self._uv[w0:w1])           # (n, 2, m, 2)
+        uv = np.array(self._uv[w0:w1])  # (n, 2, m, 2)
         n, _, m, _ = uv.shape
         k1 = n if keep1 is None else keep1
-        upto = w0 + k1                            # failures counted from frame 0
+        upto = w0 + k1  # failures counted from frame 0
         fail_l, fail_r = self._failures[upto - 1]
-        X = np.array([self._points(f[0], f[1]) for f in uv])   # (n, m, 3)
+        X = np.array([self._points(f[0], f[1]) for f in uv])  # (n, m, 3)
         status = np.full((n, m), STATUS_MEASURED, dtype=np.uint8)
         uvl, uvr = uv[:, 0].copy(), uv[:, 1].copy()
         idx = np.arange(n)
@@ -854,12 +900,18 @@ class MarkerTracker:
             lab = np.full_like(X, np.nan)
             elev = np.full((n, m), np.nan)
         sl = slice(keep0, k1)
-        return MarkerSeries(stamps_ns=np.array(self._stamps[w0:w1], dtype=np.int64)[sl],
-                            names=self.names, uv_left=uvl[sl], uv_right=uvr[sl],
-                            xyz_cam=X[sl], xyz_lab=lab[sl], elevation=elev[sl],
-                            status=status[sl], failures_left=fail_l, failures_right=fail_r,
-                            methods=dict(self._method), n_counted=upto,
-                            radius_px=np.array([np.nan if t.radius is None else t.radius
-                                                for t in self.tracks[0]]))
-
-
+        return MarkerSeries(
+            stamps_ns=np.array(self._stamps[w0:w1], dtype=np.int64)[sl],
+            names=self.names,
+            uv_left=uvl[sl],
+            uv_right=uvr[sl],
+            xyz_cam=X[sl],
+            xyz_lab=lab[sl],
+            elevation=elev[sl],
+            status=status[sl],
+            failures_left=fail_l,
+            failures_right=fail_r,
+            methods=dict(self._method),
+            n_counted=upto,
+            radius_px=np.array([np.nan if t.radius is None else t.radius for t in self.tracks[0]]),
+        )

@@ -35,6 +35,7 @@ time gaps (a step over ``gap_factor`` times the median step) raise ValueError.
 ``split_at_gaps`` cuts such a series into clean pieces for callers that want to
 analyse the pieces one by one.
 """
+
 from __future__ import annotations
 
 import math
@@ -130,10 +131,31 @@ class SeaStateResult:
     freq: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
     psd: np.ndarray = field(repr=False, default_factory=lambda: np.zeros(0))
 
-    SCALARS = ('n_waves', 'hmax', 'hmean', 'hrms', 'h1_10', 't1_10', 'h1_3',
-               't1_3', 'tmean', 'hm0', 'tp', 'fp', 'tm01', 'tm02', 'std',
-               'skewness', 'kurtosis', 'min', 'max', 'n_samples',
-               'sample_rate', 'duration', 'reference_level')
+    SCALARS = (
+        'n_waves',
+        'hmax',
+        'hmean',
+        'hrms',
+        'h1_10',
+        't1_10',
+        'h1_3',
+        't1_3',
+        'tmean',
+        'hm0',
+        'tp',
+        'fp',
+        'tm01',
+        'tm02',
+        'std',
+        'skewness',
+        'kurtosis',
+        'min',
+        'max',
+        'n_samples',
+        'sample_rate',
+        'duration',
+        'reference_level',
+    )
 
     def to_json_dict(self) -> dict[str, Any]:
         """Plain-Python dict: the scalar fields plus ``waves`` as
@@ -142,8 +164,7 @@ class SeaStateResult:
         for key in self.SCALARS:
             value = getattr(self, key)
             out[key] = int(value) if key in ('n_waves', 'n_samples') else float(value)
-        out['waves'] = [{'height': float(h), 'period': float(p), 't_start': float(t0)}
-                        for h, p, t0 in self.waves]
+        out['waves'] = [{'height': float(h), 'period': float(p), 't_start': float(t0)} for h, p, t0 in self.waves]
         return out
 
 
@@ -158,9 +179,11 @@ def _as_series(eta: Any, name: str) -> np.ndarray:
     bad = ~np.isfinite(x)
     if bad.any():
         first = int(np.argmax(bad))
-        raise ValueError(f'{name}: elevation has {int(bad.sum())} NaN/inf samples '
-                         f'(first at index {first}); split the series with '
-                         f'split_at_gaps() instead of analysing across them')
+        raise ValueError(
+            f'{name}: elevation has {int(bad.sum())} NaN/inf samples '
+            f'(first at index {first}); split the series with '
+            f'split_at_gaps() instead of analysing across them'
+        )
     return x
 
 
@@ -172,20 +195,22 @@ def _check_times(t: np.ndarray, name: str, gap_factor: float) -> float:
     dt = np.diff(t)
     if np.any(dt <= 0):
         i = int(np.argmax(dt <= 0))
-        raise ValueError(f'{name}: time is not strictly increasing at index {i + 1} '
-                         f'(t={t[i]:.6g} s then {t[i + 1]:.6g} s)')
+        raise ValueError(
+            f'{name}: time is not strictly increasing at index {i + 1} (t={t[i]:.6g} s then {t[i + 1]:.6g} s)'
+        )
     step = float(np.median(dt))
     gaps = dt > gap_factor * step
     if gaps.any():
         i = int(np.argmax(gaps))
-        raise ValueError(f'{name}: {int(gaps.sum())} time gap(s) over {gap_factor:g} x the '
-                         f'{step:.6g} s step (first {dt[i]:.6g} s after t={t[i]:.6g} s); '
-                         f'split the series with split_at_gaps()')
+        raise ValueError(
+            f'{name}: {int(gaps.sum())} time gap(s) over {gap_factor:g} x the '
+            f'{step:.6g} s step (first {dt[i]:.6g} s after t={t[i]:.6g} s); '
+            f'split the series with split_at_gaps()'
+        )
     return step
 
 
-def split_at_gaps(t: np.ndarray, eta: np.ndarray,
-                  gap_factor: float = 1.5) -> list[tuple[np.ndarray, np.ndarray]]:
+def split_at_gaps(t: np.ndarray, eta: np.ndarray, gap_factor: float = 1.5) -> list[tuple[np.ndarray, np.ndarray]]:
     """Cut a series at NaN/inf elevations and at time gaps.
 
     A gap is a step over ``gap_factor`` times the median step of the finite
@@ -195,8 +220,7 @@ def split_at_gaps(t: np.ndarray, eta: np.ndarray,
     t = np.asarray(t, dtype=float)
     x = np.asarray(eta, dtype=float)
     if t.shape != x.shape or t.ndim != 1:
-        raise ValueError(f'split_at_gaps: t and eta must be 1-D of equal length, '
-                         f'got {t.shape} and {x.shape}')
+        raise ValueError(f'split_at_gaps: t and eta must be 1-D of equal length, got {t.shape} and {x.shape}')
     ok = np.isfinite(x) & np.isfinite(t)
     if ok.sum() < 2:
         return [(t[ok], x[ok])] if ok.any() else []
@@ -224,14 +248,13 @@ def _crossing_signs(y: np.ndarray) -> np.ndarray:
     nz = np.nonzero(s)[0]
     if nz.size == 0:
         return s
-    s[:nz[0]] = s[nz[0]]
+    s[: nz[0]] = s[nz[0]]
     # forward-fill zeros with the previous non-zero sign
     last = np.maximum.accumulate(np.where(s != 0, np.arange(s.size), 0))
     return s[last]
 
 
-def zero_upcrossing_waves(t: np.ndarray, eta: np.ndarray, level: float = 0.0,
-                          start: str = 'trough') -> list[Wave]:
+def zero_upcrossing_waves(t: np.ndarray, eta: np.ndarray, level: float = 0.0, start: str = 'trough') -> list[Wave]:
     """Zero-upcrossing waves of eta (m) sampled at times t (s) about ``level`` (m).
 
     Returns [(height m, period s, start up-crossing time s), ...]; see the
@@ -254,7 +277,7 @@ def zero_upcrossing_waves(t: np.ndarray, eta: np.ndarray, level: float = 0.0,
     tc = t[up] - y[up] * (t[up + 1] - t[up]) / (y[up + 1] - y[up])
     waves: list[Wave] = []
     for k in range(up.size - 1):
-        seg = y[up[k] + 1: up[k + 1] + 1]
+        seg = y[up[k] + 1 : up[k + 1] + 1]
         waves.append((float(seg.max() - seg.min()), float(tc[k + 1] - tc[k]), float(tc[k])))
     return waves
 
@@ -271,10 +294,14 @@ def wave_statistics(waves: list[Wave]) -> dict[str, float]:
     p = np.array([w[1] for w in waves])
     order = np.argsort(-h, kind='stable')
     out: dict[str, float] = {
-        'n_waves': len(waves), 'hmax': float(h.max()), 'hmean': float(h.mean()),
-        'hrms': float(np.sqrt(np.mean(h ** 2))), 'tmean': float(p.mean())}
+        'n_waves': len(waves),
+        'hmax': float(h.max()),
+        'hmean': float(h.mean()),
+        'hrms': float(np.sqrt(np.mean(h**2))),
+        'tmean': float(p.mean()),
+    }
     for frac, key in ((10, '1_10'), (3, '1_3')):
-        top = order[:max(1, len(waves) // frac)]
+        top = order[: max(1, len(waves) // frac)]
         out['h' + key] = float(h[top].mean())
         out['t' + key] = float(p[top].mean())
     return out
@@ -293,7 +320,7 @@ def _refine_peak(freq: np.ndarray, psd: np.ndarray) -> float:
     k = int(np.argmax(psd))
     if k == 0 or k == psd.size - 1:
         return float(freq[k])
-    a, b, c = (float(v) for v in psd[k - 1:k + 2])
+    a, b, c = (float(v) for v in psd[k - 1 : k + 2])
     if a > 0 and c > 0:
         a, b, c = math.log(a), math.log(b), math.log(c)
     den = a - 2.0 * b + c
@@ -301,8 +328,7 @@ def _refine_peak(freq: np.ndarray, psd: np.ndarray) -> float:
     return float(freq[k] + delta * (freq[1] - freq[0]))
 
 
-def welch_spectrum(eta: np.ndarray, sample_rate: float,
-                   params: WelchParams | None = None) -> Spectrum:
+def welch_spectrum(eta: np.ndarray, sample_rate: float, params: WelchParams | None = None) -> Spectrum:
     """Welch variance-density spectrum (m^2/Hz) of eta and its parameters.
 
     Hm0 = 4 sqrt(m0), Tm01 = m0/m1, Tm02 = sqrt(m0/m2), moments by the
@@ -313,42 +339,66 @@ def welch_spectrum(eta: np.ndarray, sample_rate: float,
     x = np.asarray(eta, dtype=float)
     n = x.size
     if n < MIN_SPECTRUM_SAMPLES:
-        raise ValueError(f'series too short for a spectrum: {n} samples '
-                         f'< {MIN_SPECTRUM_SAMPLES}')
+        raise ValueError(f'series too short for a spectrum: {n} samples < {MIN_SPECTRUM_SAMPLES}')
     if not (sample_rate > 0 and math.isfinite(sample_rate)):
         raise ValueError(f'sample_rate must be a positive number, got {sample_rate}')
     nperseg = p.nperseg
     if nperseg is None:
         nperseg = max(MIN_SPECTRUM_SAMPLES, 2 ** int(math.floor(math.log2(max(n / 8, 1)))))
     if nperseg < MIN_SPECTRUM_SAMPLES or nperseg > n:
-        raise ValueError(f'Welch segment length {nperseg} must be between '
-                         f'{MIN_SPECTRUM_SAMPLES} and the series length {n}')
+        raise ValueError(
+            f'Welch segment length {nperseg} must be between {MIN_SPECTRUM_SAMPLES} and the series length {n}'
+        )
     noverlap = nperseg // 2 if p.noverlap is None else int(p.noverlap)
     if not 0 <= noverlap < nperseg:
         raise ValueError(f'Welch overlap {noverlap} must be in [0, {nperseg})')
-    freq, psd = signal.welch(x, fs=sample_rate, window=p.window, nperseg=nperseg,
-                             noverlap=noverlap, detrend=p.detrend,
-                             scaling='density', return_onesided=True)
+    freq, psd = signal.welch(
+        x,
+        fs=sample_rate,
+        window=p.window,
+        nperseg=nperseg,
+        noverlap=noverlap,
+        detrend=p.detrend,
+        scaling='density',
+        return_onesided=True,
+    )
     df = freq[1] - freq[0]
     m0 = float(np.sum(psd) * df)
     m1 = float(np.sum(freq * psd) * df)
-    m2 = float(np.sum(freq ** 2 * psd) * df)
+    m2 = float(np.sum(freq**2 * psd) * df)
     if not m0 > 0:
         raise ValueError('spectrum has no energy (constant series?)')
     fp = _refine_peak(freq, psd)
-    return Spectrum(freq=freq, psd=psd, m0=m0, m1=m1, m2=m2, hm0=4.0 * math.sqrt(m0),
-                    fp=fp, tp=1.0 / fp if fp > 0 else math.inf, tm01=m0 / m1,
-                    tm02=math.sqrt(m0 / m2), nperseg=nperseg, noverlap=noverlap)
+    return Spectrum(
+        freq=freq,
+        psd=psd,
+        m0=m0,
+        m1=m1,
+        m2=m2,
+        hm0=4.0 * math.sqrt(m0),
+        fp=fp,
+        tp=1.0 / fp if fp > 0 else math.inf,
+        tm01=m0 / m1,
+        tm02=math.sqrt(m0 / m2),
+        nperseg=nperseg,
+        noverlap=noverlap,
+    )
 
 
 # --------------------------------------------------------------------------
 # one series
 
 
-def analyse_elevation(eta: Any, t: Any = None, sample_rate: float | None = None,
-                      name: str = 'elevation', reference: str | float = 'mean',
-                      start: str = 'trough', gap_factor: float = 1.5,
-                      welch: WelchParams | None = None) -> SeaStateResult:
+def analyse_elevation(
+    eta: Any,
+    t: Any = None,
+    sample_rate: float | None = None,
+    name: str = 'elevation',
+    reference: str | float = 'mean',
+    start: str = 'trough',
+    gap_factor: float = 1.5,
+    welch: WelchParams | None = None,
+) -> SeaStateResult:
     """Sea-state statistics of one elevation series.
 
     eta: elevation (m).  t: sample times (s), or None to build them from
@@ -372,12 +422,10 @@ def analyse_elevation(eta: Any, t: Any = None, sample_rate: float | None = None,
     else:
         tt = np.asarray(t, dtype=float)
         if tt.shape != x.shape:
-            raise ValueError(f'{name}: time and elevation lengths differ '
-                             f'({tt.size} vs {n})')
+            raise ValueError(f'{name}: time and elevation lengths differ ({tt.size} vs {n})')
         rate = 1.0 / _check_times(tt, name, gap_factor)
         if sample_rate is not None and abs(rate / sample_rate - 1.0) > 0.01:
-            raise ValueError(f'{name}: sample rate {sample_rate:g} Hz disagrees with '
-                             f'the times ({rate:.6g} Hz)')
+            raise ValueError(f'{name}: sample rate {sample_rate:g} Hz disagrees with the times ({rate:.6g} Hz)')
     if isinstance(reference, str):
         if reference != 'mean':
             raise ValueError(f"reference must be 'mean' or a level in m, got {reference!r}")
@@ -391,12 +439,28 @@ def analyse_elevation(eta: Any, t: Any = None, sample_rate: float | None = None,
         raise ValueError(f'{name}: need at least 2 zero-upcrossing waves, got {len(waves)}')
     ws = wave_statistics(waves)
     return SeaStateResult(
-        name=name, n_samples=n, sample_rate=rate, duration=n / rate,
-        reference_level=level, min=float(y.min()), max=float(y.max()),
-        std=float(y.std()), skewness=float(stats.skew(y)),
+        name=name,
+        n_samples=n,
+        sample_rate=rate,
+        duration=n / rate,
+        reference_level=level,
+        min=float(y.min()),
+        max=float(y.max()),
+        std=float(y.std()),
+        skewness=float(stats.skew(y)),
         kurtosis=float(stats.kurtosis(y, fisher=False)),
-        hm0=spec.hm0, tp=spec.tp, fp=spec.fp, tm01=spec.tm01, tm02=spec.tm02,
-        waves=waves, t=tt, eta=y, freq=spec.freq, psd=spec.psd, **ws)
+        hm0=spec.hm0,
+        tp=spec.tp,
+        fp=spec.fp,
+        tm01=spec.tm01,
+        tm02=spec.tm02,
+        waves=waves,
+        t=tt,
+        eta=y,
+        freq=spec.freq,
+        psd=spec.psd,
+        **ws,
+    )
 
 
 def analyse_series(name: str, t: Any, eta: Any, **welch_params: Any) -> SeaStateResult:
@@ -413,5 +477,3 @@ def analyse_series(name: str, t: Any, eta: Any, **welch_params: Any) -> SeaState
     wp = WelchParams(**{k: v for k, v in welch_params.items() if k in welch_keys})
     other = {k: v for k, v in welch_params.items() if k in other_keys}
     return analyse_elevation(eta, t=t, name=name, welch=wp, **other)
-
-

@@ -7,6 +7,7 @@ Subscribes (sensor-data QoS) to ``tank/{left,right}/image_raw`` and
 them. It then publishes ``tank/markers`` (wave_stereo_msgs/MarkerArray, reliable) for every
 frame, ``max_gap + 1`` frames late (a short gap is then interpolated, a long one LOST).
 """
+
 from __future__ import annotations
 
 import dataclasses
@@ -22,8 +23,14 @@ from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
 
 from wave_perception.ros.images import image_to_array
 from wave_perception.ros.messages import stamp_ns, time_from_ns
-from wave_perception.ros.node import (AwaitingInfo, InputDrops, add_to_pair, declare_parameter, input_synchronizer,
-                                      run_node)
+from wave_perception.ros.node import (
+    AwaitingInfo,
+    InputDrops,
+    add_to_pair,
+    declare_parameter,
+    input_synchronizer,
+    run_node,
+)
 from wave_perception.ros.qos import sensor_input_qos, stage_qos
 from wave_perception.tank.markers import HSVThresholds, MarkerTracker, TrackerParams
 
@@ -55,8 +62,11 @@ class TankMarkersNode(Node):
     def __init__(self, **node_kwargs) -> None:
         super().__init__('tank_markers', **node_kwargs)
         d = lambda *a: declare_parameter(self, *a)  # noqa: E731
-        self.small = d('small_markers', 'auto', "'auto' (small below 1280 px wide), 'true' or 'false': "
-                                              'settings for markers only ~4 px wide')
+        self.small = d(
+            'small_markers',
+            'auto',
+            "'auto' (small below 1280 px wide), 'true' or 'false': settings for markers only ~4 px wide",
+        )
         if self.small not in ('auto', 'true', 'false'):
             raise ValueError(f"small_markers must be 'auto', 'true' or 'false', got {self.small!r}")
         base = TrackerParams()
@@ -67,12 +77,18 @@ class TankMarkersNode(Node):
             val_min=d('val_min', base.hsv.val_min, 'minimum value (0..255): rejects mirrored reflections'),
             val_max=d('val_max', base.hsv.val_max, 'maximum value (0..255)'),
             max_gap=d('max_gap', base.max_gap, 'frames, longest gap interpolated (longer: LOST)'),
-            epipolar_tol_px=float(d('epipolar_tol_px', float(base.epipolar_tol_px),
-                                    'px, largest |v_left - v_right| of a stereo match')),
-            hough=d('hough_fallback', base.hough, 'Hough-circle fallback where colour finds not one marker'))
+            epipolar_tol_px=float(
+                d('epipolar_tol_px', float(base.epipolar_tol_px), 'px, largest |v_left - v_right| of a stereo match')
+            ),
+            hough=d('hough_fallback', base.hough, 'Hough-circle fallback where colour finds not one marker'),
+        )
         self.params = self._params(small=self.small == 'true')
-        self.boxes_file = d('boxes_file', '', 'YAML with search boxes: {M1: {left: [u, v], right: [u, v]}, ...} '
-                                              '(px, box centres); empty = find the markers in the first frame')
+        self.boxes_file = d(
+            'boxes_file',
+            '',
+            'YAML with search boxes: {M1: {left: [u, v], right: [u, v]}, ...} '
+            '(px, box centres); empty = find the markers in the first frame',
+        )
         self.boxes = load_boxes(self.boxes_file) if self.boxes_file else None
         self.still_frames = d('still_frames', 30, 'frames of still water at the start, for the z = 0 plane')
         if self.still_frames < 1:
@@ -88,17 +104,22 @@ class TankMarkersNode(Node):
         self.create_subscription(Image, 'tank/left/image_raw', lambda m: self._on_image('left', m), sensor)
         self.create_subscription(Image, 'tank/right/image_raw', lambda m: self._on_image('right', m), sensor)
         self.create_subscription(CameraInfo, 'tank/right/camera_info', self._on_info, sensor)
-        self.pub = self.create_publisher(MarkerArray, 'tank/markers',
-                                         stage_qos(self, 50))
+        self.pub = self.create_publisher(MarkerArray, 'tank/markers', stage_qos(self, 50))
 
     def _params(self, small: bool) -> TrackerParams:
         """The tracker's parameters: small-marker or full-size defaults, with the overrides."""
         base = TrackerParams.small_images() if small else TrackerParams()
         o = self.overrides
-        hsv = HSVThresholds(hue_max_low=o['hue_max_low'], hue_min_high=o['hue_min_high'], sat_min=o['sat_min'],
-                            val_min=o['val_min'], val_max=o['val_max'])
-        params = dataclasses.replace(base, hsv=hsv, max_gap=o['max_gap'], epipolar_tol_px=o['epipolar_tol_px'],
-                                     hough=o['hough'])
+        hsv = HSVThresholds(
+            hue_max_low=o['hue_max_low'],
+            hue_min_high=o['hue_min_high'],
+            sat_min=o['sat_min'],
+            val_min=o['val_min'],
+            val_max=o['val_max'],
+        )
+        params = dataclasses.replace(
+            base, hsv=hsv, max_gap=o['max_gap'], epipolar_tol_px=o['epipolar_tol_px'], hough=o['hough']
+        )
         params.validate()
         return params
 
@@ -128,8 +149,9 @@ class TankMarkersNode(Node):
                     self.params = self._params(small=left.width < 1280)
                 P = np.array(self.info.p, float).reshape(3, 4)
                 names, left_boxes, right_boxes = self.boxes or (None, None, None)
-                self.tracker = MarkerTracker(P[:, :3], P, self.params, boxes_left=left_boxes,
-                                             boxes_right=right_boxes, names=names)
+                self.tracker = MarkerTracker(
+                    P[:, :3], P, self.params, boxes_left=left_boxes, boxes_right=right_boxes, names=names
+                )
             a, b = image_to_array(left), image_to_array(right)
             if left.encoding == 'bgr8':
                 a, b = a[..., ::-1].copy(), b[..., ::-1].copy()
@@ -147,8 +169,10 @@ class TankMarkersNode(Node):
         self.frames += 1
         if self.frames == self.still_frames:
             plane = self.tracker.calibrate_still_water(0, self.still_frames)
-            self.get_logger().info(f'still-water plane fitted from {self.still_frames} frames of '
-                                   f'{self.tracker.n_markers} markers (rms {plane.rms_m * 1000:.1f} mm)')
+            self.get_logger().info(
+                f'still-water plane fitted from {self.still_frames} frames of '
+                f'{self.tracker.n_markers} markers (rms {plane.rms_m * 1000:.1f} mm)'
+            )
         if self.frames >= self.still_frames:
             self._publish_final()
 
@@ -160,14 +184,20 @@ class TankMarkersNode(Node):
             out = MarkerArray(header=Header(stamp=time_from_ns(stamp), frame_id='tank'))
             for j, name in enumerate(series.names):
                 lab = series.xyz_lab[k, j]
-                out.markers.append(MarkerObservation(
-                    name=name, status=int(series.status[k, j]),
-                    u_left=float(series.uv_left[k, j, 0]), v_left=float(series.uv_left[k, j, 1]),
-                    u_right=float(series.uv_right[k, j, 0]), v_right=float(series.uv_right[k, j, 1]),
-                    radius_px=float(series.radius_px[j]) if len(series.radius_px) > j else math.nan,
-                    position=Point(x=float(lab[0]), y=float(lab[1]), z=float(lab[2])),
-                    elevation=float(series.elevation[k, j]),
-                    failures=int(series.failures_left[j] + series.failures_right[j])))
+                out.markers.append(
+                    MarkerObservation(
+                        name=name,
+                        status=int(series.status[k, j]),
+                        u_left=float(series.uv_left[k, j, 0]),
+                        v_left=float(series.uv_left[k, j, 1]),
+                        u_right=float(series.uv_right[k, j, 0]),
+                        v_right=float(series.uv_right[k, j, 1]),
+                        radius_px=float(series.radius_px[j]) if len(series.radius_px) > j else math.nan,
+                        position=Point(x=float(lab[0]), y=float(lab[1]), z=float(lab[2])),
+                        elevation=float(series.elevation[k, j]),
+                        failures=int(series.failures_left[j] + series.failures_right[j]),
+                    )
+                )
             self.pub.publish(out)
 
 

@@ -4,6 +4,7 @@ Subscribes to ``tank/markers`` and every ``period`` seconds publishes one ``tank
 (wave_stereo_msgs/SeaState) per marker whose latest gap-free series is at least
 ``min_duration`` long (zero-upcrossing and spectral parameters, seed 000's Tables 2-3).
 """
+
 from __future__ import annotations
 
 import math
@@ -31,10 +32,8 @@ class TankSeaStateNode(Node):
         self.window = d('window', 600.0, 's, longest series kept per marker')
         self.series: dict[str, deque] = {}
         self.last_stamp = 0
-        self.create_subscription(MarkerArray, 'tank/markers', self._on_markers,
-                                 stage_qos(self, 50))
-        self.pub = self.create_publisher(SeaState, 'tank/sea_state',
-                                         stage_qos(self, 20))
+        self.create_subscription(MarkerArray, 'tank/markers', self._on_markers, stage_qos(self, 50))
+        self.pub = self.create_publisher(SeaState, 'tank/sea_state', stage_qos(self, 20))
         self.create_timer(self.period, self._publish)
         self._said_short: set[str] = set()
 
@@ -62,8 +61,10 @@ class TankSeaStateNode(Node):
             t, eta = self._latest_clean(buf)
             if len(t) < 2 or t[-1] - t[0] < self.min_duration:
                 if name not in self._said_short:
-                    self.get_logger().info(f'{name}: {0 if len(t) < 2 else t[-1] - t[0]:.1f} s of clean series, '
-                                           f'waiting for {self.min_duration:.0f} s before a sea state')
+                    self.get_logger().info(
+                        f'{name}: {0 if len(t) < 2 else t[-1] - t[0]:.1f} s of clean series, '
+                        f'waiting for {self.min_duration:.0f} s before a sea state'
+                    )
                     self._said_short.add(name)
                 continue
             try:
@@ -71,12 +72,31 @@ class TankSeaStateNode(Node):
             except ValueError as exc:
                 self.get_logger().warning(f'{name}: no sea state: {exc}', throttle_duration_sec=30.0)
                 continue
-            out = SeaState(series_name=name, n_samples=int(r.n_samples), sample_rate=float(r.sample_rate),
-                           duration=float(r.duration), min=float(r.min), max=float(r.max), std=float(r.std),
-                           skewness=float(r.skewness), kurtosis=float(r.kurtosis), n_waves=int(r.n_waves),
-                           hmax=float(r.hmax), hmean=float(r.hmean), hrms=float(r.hrms), h1_10=float(r.h1_10),
-                           t1_10=float(r.t1_10), h1_3=float(r.h1_3), t1_3=float(r.t1_3), tmean=float(r.tmean),
-                           hm0=float(r.hm0), tp=float(r.tp), fp=float(r.fp), tm01=float(r.tm01), tm02=float(r.tm02))
+            out = SeaState(
+                series_name=name,
+                n_samples=int(r.n_samples),
+                sample_rate=float(r.sample_rate),
+                duration=float(r.duration),
+                min=float(r.min),
+                max=float(r.max),
+                std=float(r.std),
+                skewness=float(r.skewness),
+                kurtosis=float(r.kurtosis),
+                n_waves=int(r.n_waves),
+                hmax=float(r.hmax),
+                hmean=float(r.hmean),
+                hrms=float(r.hrms),
+                h1_10=float(r.h1_10),
+                t1_10=float(r.t1_10),
+                h1_3=float(r.h1_3),
+                t1_3=float(r.t1_3),
+                tmean=float(r.tmean),
+                hm0=float(r.hm0),
+                tp=float(r.tp),
+                fp=float(r.fp),
+                tm01=float(r.tm01),
+                tm02=float(r.tm02),
+            )
             out.header.frame_id = 'tank'
             out.header.stamp = time_from_ns(buf[-1][0])
             self.pub.publish(out)

@@ -81,6 +81,7 @@ Definitions (images: rectified left image, px, u right, v down):
   between runs" and null otherwise), ``camera_height_estimated_m`` is the median over all frames.
   ``by_input`` pools the runs that recorded the detector's inputs.
 """
+
 from __future__ import annotations
 
 import argparse
@@ -93,8 +94,8 @@ from typing import Iterable, Sequence
 import numpy as np
 
 TTI_CENTRES = (1.0, 2.0, 3.0, 5.0, 10.0)  # s
-TTI_KEYS = ("1", "2", "3", "5", "10")
-SOURCES = ("disparity", "confidence", "rgb")
+TTI_KEYS = ('1', '2', '3', '5', '10')
+SOURCES = ('disparity', 'confidence', 'rgb')
 
 
 # --------------------------------------------------------------------------- parameters and data
@@ -118,9 +119,9 @@ class EvalParams:
         for f in fields(self):
             val = getattr(self, f.name)
             if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
-                raise ValueError(f"eval params: {f.name} must be a finite number > 0, got {val!r}")
+                raise ValueError(f'eval params: {f.name} must be a finite number > 0, got {val!r}')
         if self.min_overlap > 1.0:
-            raise ValueError(f"eval params: min_overlap must be <= 1, got {self.min_overlap}")
+            raise ValueError(f'eval params: min_overlap must be <= 1, got {self.min_overlap}')
 
 
 @dataclass(frozen=True)
@@ -233,11 +234,15 @@ class LineScores:
     def _bin(self, r: float) -> str:
         w = self.params.range_bin_m
         k = int(min(max(r, 0.0), self.params.max_range_m - 1e-9) // w)
-        return f"{k * w:g}-{min((k + 1) * w, self.params.max_range_m):g}"
+        return f'{k * w:g}-{min((k + 1) * w, self.params.max_range_m):g}'
 
-    def add(self, detections: Sequence[Segment], crests: Sequence[Crest],
-            detection_ranges: Sequence[float] | None = None,
-            detection_sea_ranges: Sequence[float] | None = None) -> None:
+    def add(
+        self,
+        detections: Sequence[Segment],
+        crests: Sequence[Crest],
+        detection_ranges: Sequence[float] | None = None,
+        detection_sea_ranges: Sequence[float] | None = None,
+    ) -> None:
         """Score one frame.
 
         detections: image segments; crests: all truth crests of the frame (any range);
@@ -248,8 +253,10 @@ class LineScores:
         """
         p = self.params
         self.n_frames += 1
-        in_range = [c.range <= p.max_range_m and c.height >= p.min_height_m
-                    and c.seg.length >= p.min_truth_length_px for c in crests]
+        in_range = [
+            c.range <= p.max_range_m and c.height >= p.min_height_m and c.seg.length >= p.min_truth_length_px
+            for c in crests
+        ]
         found = [False] * len(crests)
         for i, det in enumerate(detections):
             self.n_detections += 1
@@ -306,26 +313,37 @@ class LineScores:
     def summary(self) -> dict:
         """Metrics and counts as a JSON-ready dict."""
         err = np.asarray(self.range_rel_errors, float)
+
         def keyf(k):
-            return float(k.split("-")[0])
+            return float(k.split('-')[0])
+
         return {
-            "precision": self.precision,
-            "recall": self.recall,
-            "recall_hiding": self.found_hiding / self.n_truth_hiding if self.n_truth_hiding else None,
-            "range_rel_error_median": float(np.median(np.abs(err))) if err.size else None,
-            "range_rel_error_signed_median": float(np.median(err)) if err.size else None,
-            "n_frames": self.n_frames, "n_truth_crests": self.n_truth,
-            "n_truth_crests_hiding": self.n_truth_hiding, "n_detections": self.n_detections,
-            "n_true_positive": self.tp, "n_false_positive": self.fp, "n_ignored": self.ignored,
-            "n_matched_small_crest": self.matched_small,
-            "precision_counting_small_crests_false": (self.tp / (self.tp + self.fp + self.matched_small)
-                                                      if self.tp + self.fp + self.matched_small else None),
-            "n_range_samples": int(err.size),
-            "recall_by_range": {k: (v[1] / v[0] if v[0] else None)
-                                for k, v in sorted(self.truth_bins.items(), key=lambda kv: keyf(kv[0]))},
-            "n_truth_by_range": {k: v[0] for k, v in sorted(self.truth_bins.items(), key=lambda kv: keyf(kv[0]))},
-            "precision_by_range": {k: (v[0] / (v[0] + v[1]) if v[0] + v[1] else None)
-                                   for k, v in sorted(self.det_bins.items(), key=lambda kv: keyf(kv[0]))},
+            'precision': self.precision,
+            'recall': self.recall,
+            'recall_hiding': self.found_hiding / self.n_truth_hiding if self.n_truth_hiding else None,
+            'range_rel_error_median': float(np.median(np.abs(err))) if err.size else None,
+            'range_rel_error_signed_median': float(np.median(err)) if err.size else None,
+            'n_frames': self.n_frames,
+            'n_truth_crests': self.n_truth,
+            'n_truth_crests_hiding': self.n_truth_hiding,
+            'n_detections': self.n_detections,
+            'n_true_positive': self.tp,
+            'n_false_positive': self.fp,
+            'n_ignored': self.ignored,
+            'n_matched_small_crest': self.matched_small,
+            'precision_counting_small_crests_false': (
+                self.tp / (self.tp + self.fp + self.matched_small) if self.tp + self.fp + self.matched_small else None
+            ),
+            'n_range_samples': int(err.size),
+            'recall_by_range': {
+                k: (v[1] / v[0] if v[0] else None)
+                for k, v in sorted(self.truth_bins.items(), key=lambda kv: keyf(kv[0]))
+            },
+            'n_truth_by_range': {k: v[0] for k, v in sorted(self.truth_bins.items(), key=lambda kv: keyf(kv[0]))},
+            'precision_by_range': {
+                k: (v[0] / (v[0] + v[1]) if v[0] + v[1] else None)
+                for k, v in sorted(self.det_bins.items(), key=lambda kv: keyf(kv[0]))
+            },
         }
 
 
@@ -361,18 +379,19 @@ def in_tti_bin(truth_tti: np.ndarray, centre: float, half_width: float) -> np.nd
     return np.isfinite(t) & (np.abs(t - centre) <= half_width)
 
 
-def tti_bins(truth_tti: Iterable[float], abs_err: Iterable[float], centres=TTI_CENTRES,
-             half_width: float = 0.25) -> dict:
+def tti_bins(
+    truth_tti: Iterable[float], abs_err: Iterable[float], centres=TTI_CENTRES, half_width: float = 0.25
+) -> dict:
     """{key: (median, p90, n)} of |TTI error| (s) for samples with |truth - centre| <= half_width;
     (None, None, 0) for an empty bin. Keys "1", "2", ... from the centres (s)."""
     t = np.asarray(list(truth_tti), float)
     e = np.asarray(list(abs_err), float)
     if t.shape != e.shape:
-        raise ValueError(f"tti_bins: truth_tti and abs_err differ in length ({t.size} vs {e.size})")
+        raise ValueError(f'tti_bins: truth_tti and abs_err differ in length ({t.size} vs {e.size})')
     out = {}
     for c in centres:
         sel = in_tti_bin(t, c, half_width) & np.isfinite(e)
-        key = f"{c:g}"
+        key = f'{c:g}'
         if sel.any():
             out[key] = (float(np.median(e[sel])), float(np.percentile(e[sel], 90)), int(sel.sum()))
         else:
@@ -380,15 +399,16 @@ def tti_bins(truth_tti: Iterable[float], abs_err: Iterable[float], centres=TTI_C
     return out
 
 
-def median_ci_by_cluster(values: Iterable[float], clusters: Iterable, n_boot: int = 2000,
-                         level: float = 0.95, seed: int = 0) -> tuple[float, float] | None:
+def median_ci_by_cluster(
+    values: Iterable[float], clusters: Iterable, n_boot: int = 2000, level: float = 0.95, seed: int = 0
+) -> tuple[float, float] | None:
     """Bootstrap interval (lo, hi) of the median of values that resamples whole clusters (e.g. the
     samples of one truth wave) with replacement; None with fewer than two clusters.  Deterministic
     (seed)."""
     v = np.asarray(list(values), float)
     keys = list(clusters)
     if v.size != len(keys):
-        raise ValueError(f"median_ci_by_cluster: {v.size} values but {len(keys)} cluster keys")
+        raise ValueError(f'median_ci_by_cluster: {v.size} values but {len(keys)} cluster keys')
     index: dict = {}
     idx = np.array([index.setdefault(k, len(index)) for k in keys], dtype=int)
     if len(index) < 2:
@@ -412,7 +432,7 @@ def cv_floor(frames: Iterable[Iterable], half_width: float = 0.25) -> dict:
                 truth.append(float(w.time_to_impact))
                 err.append(abs(w.range / w.closing_speed - w.time_to_impact))
     bins = tti_bins(truth, err, half_width=half_width)
-    return {k: {"median_s": bins[k][0], "p90_s": bins[k][1], "n": bins[k][2]} for k in TTI_KEYS}
+    return {k: {'median_s': bins[k][0], 'p90_s': bins[k][1], 'n': bins[k][2]} for k in TTI_KEYS}
 
 
 @dataclass
@@ -462,8 +482,7 @@ class TrackScores:
                 self.height_pairs.append((t.height, w.height))
             self.sequences.setdefault((self.scene, w.id), []).append(t.id)
             self.speed_pairs.append((t.closing_speed, w.closing_speed))
-            self.range_pairs.append((t.range * math.cos(t.bearing) if math.isfinite(t.bearing) else t.range,
-                                     w.range))
+            self.range_pairs.append((t.range * math.cos(t.bearing) if math.isfinite(t.bearing) else t.range, w.range))
             tt = t.time_to_impact if math.isfinite(t.time_to_impact) else math.inf
             if math.isfinite(w.time_to_impact):
                 self.tti_truth.append(w.time_to_impact)
@@ -498,42 +517,43 @@ class TrackScores:
         approaching = sp[:, 1] > 0 if sp.size else np.zeros(0, bool)
         ok_speed = np.isfinite(sp).all(axis=1) if sp.size else np.zeros(0, bool)
         return {
-            "tti_abs_error_median_s": {k: bins[k][0] for k in TTI_KEYS},
-            "tti_abs_error_p90_s": {k: bins[k][1] for k in TTI_KEYS},
-            "n_tti_samples": {k: bins[k][2] for k in TTI_KEYS},
-            "tti_abs_error_median_ci95_s": {k: (list(ci[k]) if ci[k] is not None else None) for k in TTI_KEYS},
+            'tti_abs_error_median_s': {k: bins[k][0] for k in TTI_KEYS},
+            'tti_abs_error_p90_s': {k: bins[k][1] for k in TTI_KEYS},
+            'n_tti_samples': {k: bins[k][2] for k in TTI_KEYS},
+            'tti_abs_error_median_ci95_s': {k: (list(ci[k]) if ci[k] is not None else None) for k in TTI_KEYS},
             # every associated sample of an arriving wave, whatever its TTI (the bins miss most of a
             # short bag's samples)
-            "tti_abs_error_median_all_s": float(np.median(errs)) if errs.size else None,
-            "n_tti_samples_all": int(errs.size),
-            "n_tti_waves": n_waves,
-            "tti_kinematic_abs_error_median_s": {k: kbins[k][0] for k in TTI_KEYS},
-            "tti_kinematic_abs_error_p90_s": {k: kbins[k][1] for k in TTI_KEYS},
-            "n_tti_kinematic_samples": {k: kbins[k][2] for k in TTI_KEYS},
+            'tti_abs_error_median_all_s': float(np.median(errs)) if errs.size else None,
+            'n_tti_samples_all': int(errs.size),
+            'n_tti_waves': n_waves,
+            'tti_kinematic_abs_error_median_s': {k: kbins[k][0] for k in TTI_KEYS},
+            'tti_kinematic_abs_error_p90_s': {k: kbins[k][1] for k in TTI_KEYS},
+            'n_tti_kinematic_samples': {k: kbins[k][2] for k in TTI_KEYS},
             # share of the arriving truth waves (at least min_height_m high) in each TTI bin that a
             # confirmed track reports: the medians above say nothing about the waves not tracked
-            "tti_coverage": {k: float(cover_h[in_bin[k]].mean()) if in_bin[k].any() else None for k in TTI_KEYS},
-            "n_tti_truth_samples": {k: int(in_bin[k].sum()) for k in TTI_KEYS},
-            "id_switches": count_id_switches(self.sequences),
+            'tti_coverage': {k: float(cover_h[in_bin[k]].mean()) if in_bin[k].any() else None for k in TTI_KEYS},
+            'n_tti_truth_samples': {k: int(in_bin[k].sum()) for k in TTI_KEYS},
+            'id_switches': count_id_switches(self.sequences),
             # how honest the reported TTI std is: fraction of arrival-time samples within 3 sigma
-            "tti_within_3_sigma_fraction": (float(np.mean(np.asarray(self.tti_z) <= 3.0))
-                                            if self.tti_z else None),
-            "n_track_frames": self.n_frames,
-            "n_confirmed_track_samples": self.n_confirmed,
-            "n_confirmed_tracks": len(self.confirmed_ids),
+            'tti_within_3_sigma_fraction': (float(np.mean(np.asarray(self.tti_z) <= 3.0)) if self.tti_z else None),
+            'n_track_frames': self.n_frames,
+            'n_confirmed_track_samples': self.n_confirmed,
+            'n_confirmed_tracks': len(self.confirmed_ids),
             # confirmed tracks never associated with a truth wave: on a calm sea (no truth wave),
             # phantom waves reported to the autopilot; on a wavy one an upper bound of them
-            "n_confirmed_tracks_never_associated": len(self.confirmed_ids - self.associated_ids),
-            "track_height_rel_error_signed_median": float(np.median(h_rel)) if h_rel.size else None,
-            "track_height_rel_error_median": float(np.median(np.abs(h_rel))) if h_rel.size else None,
-            "n_track_height_samples": int(h_rel.size),
-            "n_associated_samples": self.n_associated,
-            "n_truth_waves_tracked": len(self.sequences),
-            "closing_speed_positive_fraction": (float((sp[approaching & ok_speed, 0] > 0).mean())
-                                                if (approaching & ok_speed).any() else None),
-            "closing_speed_abs_error_median": (float(np.median(np.abs(sp[ok_speed, 0] - sp[ok_speed, 1])))
-                                               if ok_speed.any() else None),
-            "track_range_abs_error_median_m": float(np.median(np.abs(rp[:, 0] - rp[:, 1]))) if rp.size else None,
+            'n_confirmed_tracks_never_associated': len(self.confirmed_ids - self.associated_ids),
+            'track_height_rel_error_signed_median': float(np.median(h_rel)) if h_rel.size else None,
+            'track_height_rel_error_median': float(np.median(np.abs(h_rel))) if h_rel.size else None,
+            'n_track_height_samples': int(h_rel.size),
+            'n_associated_samples': self.n_associated,
+            'n_truth_waves_tracked': len(self.sequences),
+            'closing_speed_positive_fraction': (
+                float((sp[approaching & ok_speed, 0] > 0).mean()) if (approaching & ok_speed).any() else None
+            ),
+            'closing_speed_abs_error_median': (
+                float(np.median(np.abs(sp[ok_speed, 0] - sp[ok_speed, 1]))) if ok_speed.any() else None
+            ),
+            'track_range_abs_error_median_m': float(np.median(np.abs(rp[:, 0] - rp[:, 1]))) if rp.size else None,
         }
 
 
@@ -568,12 +588,13 @@ def sea_ranges(segments: Sequence[Segment], camera, horizon: tuple[float, float]
     u = np.array([0.5 * (s.u1 + s.u2) for s in segments])
     v = np.array([0.5 * (s.v1 + s.v2) for s in segments])
     _, _, dep = sea_point(u, v, camera, roll, pitch)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide='ignore', invalid='ignore'):
         rng = np.where(dep > 0, height / np.tan(dep), np.nan)
     return [float(x) for x in rng]
 
 
 # --------------------------------------------------------------------------- bag reading
+
 
 def _read(bag: str, types: dict, duplicates: dict | None = None) -> dict:
     """{topic: {stamp_ns: msg}} for the topics of ``types`` present in the bag.
@@ -614,8 +635,17 @@ def _first(bag: str, topic: str, msgtype):
 
 
 def _crests(msg) -> list[Crest]:
-    return [Crest(Segment(c.u1, c.v1, c.u2, c.v2), float(c.range), int(c.wave_id), bool(c.hides_water),
-                  float(c.crest_elevation), float(c.height)) for c in msg.crests]
+    return [
+        Crest(
+            Segment(c.u1, c.v1, c.u2, c.v2),
+            float(c.range),
+            int(c.wave_id),
+            bool(c.hides_water),
+            float(c.crest_elevation),
+            float(c.height),
+        )
+        for c in msg.crests
+    ]
 
 
 def _detector_params(source: str):
@@ -627,19 +657,25 @@ def _detector_params(source: str):
     values: dict = {}
     try:
         from ament_index_python.packages import get_package_share_directory
-        path = Path(get_package_share_directory("wave_perception")) / "config" / "wave_lines.yaml"
-        values = yaml.safe_load(path.read_text())["wave_lines"]["ros__parameters"]
+
+        path = Path(get_package_share_directory('wave_perception')) / 'config' / 'wave_lines.yaml'
+        values = yaml.safe_load(path.read_text())['wave_lines']['ros__parameters']
     except Exception:  # noqa: BLE001 - no installed config: the dataclass defaults are the node's too
         values = {}
     names = {f.name for f in fields(WaveLineParams)}
-    kw = {k: v for k, v in values.items() if k in names and k != "source"}
+    kw = {k: v for k, v in values.items() if k in names and k != 'source'}
     params = WaveLineParams(**kw, source=source)
     params.validate()
     return params, values
 
 
-def evaluate(bag: str, input_bag: str | None = None, params: EvalParams | None = None,
-             by_input: bool = True, camera_height: float | None = None) -> dict:
+def evaluate(
+    bag: str,
+    input_bag: str | None = None,
+    params: EvalParams | None = None,
+    by_input: bool = True,
+    camera_height: float | None = None,
+) -> dict:
     """Metrics of one graph output bag (see the module docstring); JSON-ready dict."""
     return evaluate_runs([(bag, input_bag)], params, by_input=by_input, camera_height=camera_height)
 
@@ -649,22 +685,26 @@ class _Pool:
     """What the runs of one evaluation add up to."""
 
     params: EvalParams
-    recorded: LineScores = field(init=False)         # the graph's lines
-    shifted: LineScores = field(init=False)          # the same lines moved off their crests
+    recorded: LineScores = field(init=False)  # the graph's lines
+    shifted: LineScores = field(init=False)  # the same lines moved off their crests
     tracks: TrackScores = field(init=False)
-    sources: dict = field(default_factory=dict)      # source -> LineScores of the offline detector
-    no_horizon: dict = field(default_factory=dict)   # source -> frames without a horizon
+    sources: dict = field(default_factory=dict)  # source -> LineScores of the offline detector
+    no_horizon: dict = field(default_factory=dict)  # source -> frames without a horizon
     floor_frames: list = field(default_factory=list)  # truth waves of every scored track frame
-    heights: list = field(default_factory=list)       # m, camera height estimated in every frame
-    runs: list = field(default_factory=list)          # per run: bag, camera, heights, duplicates
+    heights: list = field(default_factory=list)  # m, camera height estimated in every frame
+    runs: list = field(default_factory=list)  # per run: bag, camera, heights, duplicates
 
     def __post_init__(self) -> None:
         self.recorded, self.shifted = LineScores(self.params), LineScores(self.params)
         self.tracks = TrackScores(self.params)
 
 
-def evaluate_runs(runs: Sequence[tuple[str, str | None]], params: EvalParams | None = None,
-                  by_input: bool = True, camera_height: float | None = None) -> dict:
+def evaluate_runs(
+    runs: Sequence[tuple[str, str | None]],
+    params: EvalParams | None = None,
+    by_input: bool = True,
+    camera_height: float | None = None,
+) -> dict:
     """Metrics pooled over several graph output bags, each with its simulator input bag (or None);
     JSON-ready dict with the keys of :func:`evaluate` and ``runs`` (per bag: its camera, camera
     heights and repeated stamps).
@@ -676,7 +716,7 @@ def evaluate_runs(runs: Sequence[tuple[str, str | None]], params: EvalParams | N
     params = params or EvalParams()
     params.validate()
     if not runs:
-        raise ValueError("no run to evaluate")
+        raise ValueError('no run to evaluate')
     pool = _Pool(params)
     for bag, input_bag in runs:
         _score_run(pool, bag, input_bag, by_input, camera_height)
@@ -684,8 +724,7 @@ def evaluate_runs(runs: Sequence[tuple[str, str | None]], params: EvalParams | N
     return _pooled_metrics(pool)
 
 
-def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool,
-               camera_height: float | None) -> None:
+def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool, camera_height: float | None) -> None:
     """Score one graph output bag into the pool."""
     from sensor_msgs.msg import CameraInfo, Image
     from stereo_msgs.msg import DisparityImage
@@ -699,63 +738,81 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool,
 
     params = pool.params
     topics = bag_topics(open_bag(bag))
-    for needed in ("/truth/waves", "/truth/horizon", "/waves/lines", "/waves/tracks"):
+    for needed in ('/truth/waves', '/truth/horizon', '/waves/lines', '/waves/tracks'):
         if needed not in topics:
-            raise ValueError(f"{bag}: no {needed} (need a graph output of a simulator bag with its truth)")
-    types = {"/truth/waves": TruthWaveArray, "/truth/horizon": HorizonLine, "/waves/lines": WaveLineArray,
-             "/waves/tracks": TrackedWaveArray, "/horizon": HorizonLine}
-    want_inputs = by_input and "/stereo/disparity" in topics
+            raise ValueError(f'{bag}: no {needed} (need a graph output of a simulator bag with its truth)')
+    types = {
+        '/truth/waves': TruthWaveArray,
+        '/truth/horizon': HorizonLine,
+        '/waves/lines': WaveLineArray,
+        '/waves/tracks': TrackedWaveArray,
+        '/horizon': HorizonLine,
+    }
+    want_inputs = by_input and '/stereo/disparity' in topics
     if want_inputs:
-        types.update({"/stereo/disparity": DisparityImage, "/stereo/confidence": Image})
-    img_types = {"/stereo/left/camera_info": CameraInfo, "/stereo/right/camera_info": CameraInfo}
+        types.update({'/stereo/disparity': DisparityImage, '/stereo/confidence': Image})
+    img_types = {'/stereo/left/camera_info': CameraInfo, '/stereo/right/camera_info': CameraInfo}
     if want_inputs:
-        img_types["/stereo/left/image_raw"] = Image
+        img_types['/stereo/left/image_raw'] = Image
     dups: dict[str, int] = {}
     data = _read(bag, {**types, **{k: v for k, v in img_types.items() if k in topics}}, dups)
     if input_bag is not None:
         in_topics = bag_topics(open_bag(input_bag))
-        if "/stereo/left/camera_info" not in in_topics:
-            raise ValueError(f"{input_bag}: no /stereo/left/camera_info (not a simulator input bag)")
+        if '/stereo/left/camera_info' not in in_topics:
+            raise ValueError(f'{input_bag}: no /stereo/left/camera_info (not a simulator input bag)')
         extra = {k: v for k, v in img_types.items() if k in in_topics and not data.get(k)}
         data.update(_read(input_bag, extra))
-    truth = data["/truth/waves"]
+    truth = data['/truth/waves']
     if not truth:
-        raise ValueError(f"{bag}: /truth/waves is empty")
+        raise ValueError(f'{bag}: /truth/waves is empty')
 
     # camera of the left image: camera_info if recorded, else the disparity's focal length
-    info = next(iter(data.get("/stereo/left/camera_info", {}).values()), None)
-    rinfo = next(iter(data.get("/stereo/right/camera_info", {}).values()), None)
-    disp_msgs = data.get("/stereo/disparity", {})
+    info = next(iter(data.get('/stereo/left/camera_info', {}).values()), None)
+    rinfo = next(iter(data.get('/stereo/right/camera_info', {}).values()), None)
+    disp_msgs = data.get('/stereo/disparity', {})
     any_disp = next(iter(disp_msgs.values()), None)
-    if any_disp is None and "/stereo/disparity" in topics:
-        any_disp = _first(bag, "/stereo/disparity", DisparityImage)
-    yaml_values = _detector_params("disparity")[1]
+    if any_disp is None and '/stereo/disparity' in topics:
+        any_disp = _first(bag, '/stereo/disparity', DisparityImage)
+    yaml_values = _detector_params('disparity')[1]
     # the offline detector's camera height: the one the graph's wave_lines node used (it reports it)
-    used = [m.camera_height for m in data["/waves/lines"].values() if math.isfinite(m.camera_height)
-            and m.camera_height > 0]
-    h_nominal = float(camera_height if camera_height is not None else
-                      (np.median(used) if used else yaml_values.get("camera_height", 0.5)))
-    axis = "u"
+    used = [
+        m.camera_height for m in data['/waves/lines'].values() if math.isfinite(m.camera_height) and m.camera_height > 0
+    ]
+    h_nominal = float(
+        camera_height
+        if camera_height is not None
+        else (np.median(used) if used else yaml_values.get('camera_height', 0.5))
+    )
+    axis = 'u'
     if info is not None:
         fx, fy, cx, cy = info.p[0], info.p[5], info.p[2], info.p[6]
         if rinfo is not None:
-            axis = "v" if StereoGeometry.from_projections(info.p, rinfo.p).vertical else "u"
-        camera_source = "camera_info"
+            axis = 'v' if StereoGeometry.from_projections(info.p, rinfo.p).vertical else 'u'
+        camera_source = 'camera_info'
     else:
         if any_disp is not None:
             w, hh = any_disp.image.width, any_disp.image.height
             fx = fy = float(any_disp.f)
         else:
-            raise ValueError(f"{bag}: no camera_info and no /stereo/disparity to take the camera from "
-                             f"(pass --input SIM_BAG)")
+            raise ValueError(
+                f'{bag}: no camera_info and no /stereo/disparity to take the camera from (pass --input SIM_BAG)'
+            )
         cx, cy = (w - 1) / 2.0, (hh - 1) / 2.0
-        camera_source = "disparity f, principal point at the image centre"
+        camera_source = 'disparity f, principal point at the image centre'
     baseline = float(any_disp.t) if any_disp is not None else 0.12
-    camera = CameraModel(fx, fy, cx, cy, abs(baseline) if baseline else 0.12, h_nominal,
-                         math.radians(float(yaml_values.get("nominal_roll_deg", 0.0))),
-                         math.radians(float(yaml_values.get("nominal_pitch_deg", -8.0))), axis)
+    camera = CameraModel(
+        fx,
+        fy,
+        cx,
+        cy,
+        abs(baseline) if baseline else 0.12,
+        h_nominal,
+        math.radians(float(yaml_values.get('nominal_roll_deg', 0.0))),
+        math.radians(float(yaml_values.get('nominal_pitch_deg', -8.0))),
+        axis,
+    )
 
-    thorizon = data["/truth/horizon"]
+    thorizon = data['/truth/horizon']
     heights: dict[int, float] = {}
     for stamp, msg in truth.items():
         th = thorizon.get(stamp)
@@ -775,50 +832,77 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool,
     # the graph's own lines
     recorded = pool.recorded
     n_before = recorded.n_frames
-    for stamp, msg in sorted(data["/waves/lines"].items()):
+    for stamp, msg in sorted(data['/waves/lines'].items()):
         if stamp not in truth:
             continue
         segs = [Segment(ln.u1, ln.v1, ln.u2, ln.v2) for ln in msg.lines]
         score_lines(recorded, stamp, segs, [ln.range for ln in msg.lines])
     if recorded.n_frames == n_before:
-        raise ValueError(f"{bag}: no /waves/lines message has a /truth/waves of the same stamp")
+        raise ValueError(f'{bag}: no /waves/lines message has a /truth/waves of the same stamp')
     # chance level: the same lines moved off their crests by twice the match distance, up and
     # down; where crests lie a few px apart (far away) these still match, and the scores there
     # say little about the detector
     shift = 2.0 * params.max_dist_px
     shifted = pool.shifted
-    for stamp, msg in sorted(data["/waves/lines"].items()):
+    for stamp, msg in sorted(data['/waves/lines'].items()):
         if stamp in truth:
             for dv in (-shift, shift):
                 segs = [Segment(ln.u1, ln.v1 + dv, ln.u2, ln.v2 + dv) for ln in msg.lines]
                 score_lines(shifted, stamp, segs, [math.nan] * len(segs))
 
     tracks = pool.tracks
-    for stamp, msg in sorted(data["/waves/tracks"].items()):
-        if stamp not in truth or msg.predicted:   # a prediction between frames has no truth of its own
+    for stamp, msg in sorted(data['/waves/tracks'].items()):
+        if stamp not in truth or msg.predicted:  # a prediction between frames has no truth of its own
             continue
-        trk = [Track(int(t.id), bool(t.confirmed), float(t.range), float(t.bearing), float(t.closing_speed),
-                     float(t.time_to_impact), float(t.time_to_impact_std), float(t.height)) for t in msg.tracks]
-        wav = [Wave(int(w.id), float(w.range), float(w.closing_speed),
-                    float(w.time_to_impact) if w.arrives else math.nan, float(w.height))
-               for w in truth[stamp].waves]
+        trk = [
+            Track(
+                int(t.id),
+                bool(t.confirmed),
+                float(t.range),
+                float(t.bearing),
+                float(t.closing_speed),
+                float(t.time_to_impact),
+                float(t.time_to_impact_std),
+                float(t.height),
+            )
+            for t in msg.tracks
+        ]
+        wav = [
+            Wave(
+                int(w.id),
+                float(w.range),
+                float(w.closing_speed),
+                float(w.time_to_impact) if w.arrives else math.nan,
+                float(w.height),
+            )
+            for w in truth[stamp].waves
+        ]
         tracks.add(trk, wav)
 
-    pool.floor_frames.extend(truth[st].waves for st in sorted(data["/waves/tracks"]) if st in truth)
+    pool.floor_frames.extend(truth[st].waves for st in sorted(data['/waves/tracks']) if st in truth)
     pool.heights.extend(h for h in heights.values() if math.isfinite(h))
-    pool.runs.append({
-        "bag": str(bag), "input": None if input_bag is None else str(input_bag),
-        "camera": camera_source, "detector_camera_height_m": h_nominal, "duplicate_stamps": dups,
-        "camera_height_estimated_m": (float(np.nanmedian(list(heights.values())))
-                                      if heights and np.isfinite(list(heights.values())).any() else None)})
+    pool.runs.append(
+        {
+            'bag': str(bag),
+            'input': None if input_bag is None else str(input_bag),
+            'camera': camera_source,
+            'detector_camera_height_m': h_nominal,
+            'duplicate_stamps': dups,
+            'camera_height_estimated_m': (
+                float(np.nanmedian(list(heights.values())))
+                if heights and np.isfinite(list(heights.values())).any()
+                else None
+            ),
+        }
+    )
 
     # the detector's inputs side by side, run here with the node's parameters
     if want_inputs and disp_msgs:
-        conf_msgs = data.get("/stereo/confidence", {})
-        images = data.get("/stereo/left/image_raw", {})
-        horizons = sorted((s, m) for s, m in data.get("/horizon", {}).items() if m.valid)
+        conf_msgs = data.get('/stereo/confidence', {})
+        images = data.get('/stereo/left/image_raw', {})
+        horizons = sorted((s, m) for s, m in data.get('/horizon', {}).items() if m.valid)
         hstamps = np.array([s for s, _ in horizons], np.int64)
-        max_age = float(yaml_values.get("horizon_max_age", 0.15)) * 1e9
+        max_age = float(yaml_values.get('horizon_max_age', 0.15)) * 1e9
 
         def horizon_at(stamp: int):
             if hstamps.size == 0:
@@ -830,7 +914,7 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool,
             return float(m.slope), float(m.intercept)
 
         for source in SOURCES:
-            if source == "rgb" and not images:
+            if source == 'rgb' and not images:
                 continue
             det = WaveLineDetector(_detector_params(source)[0])
             sc = pool.sources.setdefault(source, LineScores(params))
@@ -838,15 +922,15 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool,
             for stamp in sorted(disp_msgs):
                 if stamp not in truth or stamp not in conf_msgs:
                     continue
-                if source == "rgb" and stamp not in images:
+                if source == 'rgb' and stamp not in images:
                     continue
                 dmsg = disp_msgs[stamp]
                 disp = image_to_array(dmsg.image).astype(np.float32)
                 disp = np.where(disp >= dmsg.min_disparity, disp, np.nan).astype(np.float32)
                 conf = image_to_array(conf_msgs[stamp])
-                if source == "disparity":
+                if source == 'disparity':
                     image, mask = disp, conf
-                elif source == "confidence":
+                elif source == 'confidence':
                     image, mask = conf, None
                 else:
                     im = images[stamp]
@@ -865,7 +949,7 @@ def _pooled_metrics(pool: _Pool) -> dict:
     line_sum = pool.recorded.summary()
     chance = pool.shifted.summary()
     trk_sum = pool.tracks.summary()
-    trk_sum["tti_cv_floor"] = cv_floor(pool.floor_frames, half_width=params.tti_half_width_s)
+    trk_sum['tti_cv_floor'] = cv_floor(pool.floor_frames, half_width=params.tti_half_width_s)
     shift = 2.0 * params.max_dist_px
 
     def same(key: str, differ):
@@ -874,141 +958,199 @@ def _pooled_metrics(pool: _Pool) -> dict:
 
     dups: dict[str, int] = {}
     for r in pool.runs:
-        for topic, n in r["duplicate_stamps"].items():
+        for topic, n in r['duplicate_stamps'].items():
             dups[topic] = dups.get(topic, 0) + n
     out = {
-        "precision": line_sum["precision"],
-        "recall": line_sum["recall"],
-        "range_rel_error_median": line_sum["range_rel_error_median"],
-        "tti_abs_error_median_s": trk_sum["tti_abs_error_median_s"],
-        "tti_abs_error_p90_s": trk_sum["tti_abs_error_p90_s"],
-        "id_switches": trk_sum["id_switches"],
-        "by_input": {s: None for s in SOURCES},
-        "n_frames": line_sum["n_frames"],
-        "n_truth_crests": line_sum["n_truth_crests"],
-        "n_detections": line_sum["n_detections"],
-        "n_tti_samples": trk_sum["n_tti_samples"],
-        "tti_coverage": trk_sum["tti_coverage"],
-        "tti_abs_error_median_ci95_s": trk_sum["tti_abs_error_median_ci95_s"],
-        "n_tti_waves": trk_sum["n_tti_waves"],
-        "lines": line_sum,
-        "lines_shifted_control": {"shift_px": shift, "precision": chance["precision"], "recall": chance["recall"],
-                                  "precision_by_range": chance["precision_by_range"],
-                                  "recall_by_range": chance["recall_by_range"]},
-        "tracks": trk_sum,
-        "max_range_m": params.max_range_m,
-        "match": {"max_dist_px": params.max_dist_px, "max_angle_deg": params.max_angle_deg,
-                  "min_overlap": params.min_overlap, "min_height_m": params.min_height_m,
-                  "min_truth_length_px": params.min_truth_length_px},
-        "camera": same("camera", "differs between runs (see runs)"),
-        "detector_camera_height_m": same("detector_camera_height_m", None),
-        "duplicate_stamps": dups,
-        "camera_height_estimated_m": float(np.median(pool.heights)) if pool.heights else None,
-        "n_runs": len(pool.runs),
-        "runs": pool.runs,
+        'precision': line_sum['precision'],
+        'recall': line_sum['recall'],
+        'range_rel_error_median': line_sum['range_rel_error_median'],
+        'tti_abs_error_median_s': trk_sum['tti_abs_error_median_s'],
+        'tti_abs_error_p90_s': trk_sum['tti_abs_error_p90_s'],
+        'id_switches': trk_sum['id_switches'],
+        'by_input': {s: None for s in SOURCES},
+        'n_frames': line_sum['n_frames'],
+        'n_truth_crests': line_sum['n_truth_crests'],
+        'n_detections': line_sum['n_detections'],
+        'n_tti_samples': trk_sum['n_tti_samples'],
+        'tti_coverage': trk_sum['tti_coverage'],
+        'tti_abs_error_median_ci95_s': trk_sum['tti_abs_error_median_ci95_s'],
+        'n_tti_waves': trk_sum['n_tti_waves'],
+        'lines': line_sum,
+        'lines_shifted_control': {
+            'shift_px': shift,
+            'precision': chance['precision'],
+            'recall': chance['recall'],
+            'precision_by_range': chance['precision_by_range'],
+            'recall_by_range': chance['recall_by_range'],
+        },
+        'tracks': trk_sum,
+        'max_range_m': params.max_range_m,
+        'match': {
+            'max_dist_px': params.max_dist_px,
+            'max_angle_deg': params.max_angle_deg,
+            'min_overlap': params.min_overlap,
+            'min_height_m': params.min_height_m,
+            'min_truth_length_px': params.min_truth_length_px,
+        },
+        'camera': same('camera', 'differs between runs (see runs)'),
+        'detector_camera_height_m': same('detector_camera_height_m', None),
+        'duplicate_stamps': dups,
+        'camera_height_estimated_m': float(np.median(pool.heights)) if pool.heights else None,
+        'n_runs': len(pool.runs),
+        'runs': pool.runs,
     }
     for source, sc in pool.sources.items():
         s = sc.summary()
-        out["by_input"][source] = {"precision": s["precision"], "recall": s["recall"],
-                                   "recall_hiding": s["recall_hiding"],
-                                   "range_rel_error_median": s["range_rel_error_median"],
-                                   "n_frames": s["n_frames"], "n_detections": s["n_detections"],
-                                   "n_frames_without_horizon": pool.no_horizon.get(source, 0)}
+        out['by_input'][source] = {
+            'precision': s['precision'],
+            'recall': s['recall'],
+            'recall_hiding': s['recall_hiding'],
+            'range_rel_error_median': s['range_rel_error_median'],
+            'n_frames': s['n_frames'],
+            'n_detections': s['n_detections'],
+            'n_frames_without_horizon': pool.no_horizon.get(source, 0),
+        }
     return out
 
 
 # --------------------------------------------------------------------------- command line
-def _fmt(x, spec: str = ".3f") -> str:
+def _fmt(x, spec: str = '.3f') -> str:
     if x is None:
-        return "-"
-    return format(x, spec) if abs(x) < 1e4 else format(x, ".2g")  # a TTI of a stalled track
+        return '-'
+    return format(x, spec) if abs(x) < 1e4 else format(x, '.2g')  # a TTI of a stalled track
 
 
 def print_table(out: dict) -> None:
     """Human-readable summary of :func:`evaluate`'s result."""
-    ln = out["lines"]
-    if out.get("n_runs", 1) > 1:
-        print(f"pooled over {out['n_runs']} runs: " + ", ".join(Path(r["bag"]).name for r in out["runs"]))
-    print(f"wave lines (truth crests within {out['max_range_m']:g} m; match <= {out['match']['max_dist_px']:g} px, "
-          f"<= {out['match']['max_angle_deg']:g} deg, overlap >= {out['match']['min_overlap']:g})")
-    print(f"  {'input':<22}{'precision':>10}{'recall':>8}{'rec.hide':>9}{'range err':>10}{'detections':>11}")
-    print(f"  {'graph /waves/lines':<22}{_fmt(ln['precision']):>10}{_fmt(ln['recall']):>8}"
-          f"{_fmt(ln['recall_hiding']):>9}{_fmt(ln['range_rel_error_median']):>10}{ln['n_detections']:>11}")
-    for src, s in out["by_input"].items():
+    ln = out['lines']
+    if out.get('n_runs', 1) > 1:
+        print(f'pooled over {out["n_runs"]} runs: ' + ', '.join(Path(r['bag']).name for r in out['runs']))
+    print(
+        f'wave lines (truth crests within {out["max_range_m"]:g} m; match <= {out["match"]["max_dist_px"]:g} px, '
+        f'<= {out["match"]["max_angle_deg"]:g} deg, overlap >= {out["match"]["min_overlap"]:g})'
+    )
+    print(f'  {"input":<22}{"precision":>10}{"recall":>8}{"rec.hide":>9}{"range err":>10}{"detections":>11}')
+    print(
+        f'  {"graph /waves/lines":<22}{_fmt(ln["precision"]):>10}{_fmt(ln["recall"]):>8}'
+        f'{_fmt(ln["recall_hiding"]):>9}{_fmt(ln["range_rel_error_median"]):>10}{ln["n_detections"]:>11}'
+    )
+    for src, s in out['by_input'].items():
         if s is None:
-            print(f"  {'offline ' + src:<22}{'(no input)':>10}")
+            print(f'  {"offline " + src:<22}{"(no input)":>10}')
         else:
-            print(f"  {'offline ' + src:<22}{_fmt(s['precision']):>10}{_fmt(s['recall']):>8}"
-                  f"{_fmt(s['recall_hiding']):>9}{_fmt(s['range_rel_error_median']):>10}{s['n_detections']:>11}")
+            print(
+                f'  {"offline " + src:<22}{_fmt(s["precision"]):>10}{_fmt(s["recall"]):>8}'
+                f'{_fmt(s["recall_hiding"]):>9}{_fmt(s["range_rel_error_median"]):>10}{s["n_detections"]:>11}'
+            )
+
     def by_range(d):
-        return "{" + ", ".join(f"{k}: {_fmt(v, '.2f')}" for k, v in d.items()) + "}"
-    print(f"  frames {out['n_frames']}, in-range truth crests {out['n_truth_crests']}, "
-          f"recall by range {by_range(ln['recall_by_range'])}, precision by range {by_range(ln['precision_by_range'])}")
-    ctl = out.get("lines_shifted_control")
+        return '{' + ', '.join(f'{k}: {_fmt(v, ".2f")}' for k, v in d.items()) + '}'
+
+    print(
+        f'  frames {out["n_frames"]}, in-range truth crests {out["n_truth_crests"]}, '
+        f'recall by range {by_range(ln["recall_by_range"])}, precision by range {by_range(ln["precision_by_range"])}'
+    )
+    ctl = out.get('lines_shifted_control')
     if ctl:
-        print(f"  chance level, the graph's lines moved {ctl['shift_px']:g} px up and down: precision "
-              f"{_fmt(ctl['precision'])}, recall {_fmt(ctl['recall'])}; by range: recall "
-              f"{by_range(ctl['recall_by_range'])}, precision {by_range(ctl['precision_by_range'])}")
-    bad = {k: v for k, v in out.get("duplicate_stamps", {}).items() if k.startswith("/waves")}
+        print(
+            f"  chance level, the graph's lines moved {ctl['shift_px']:g} px up and down: precision "
+            f'{_fmt(ctl["precision"])}, recall {_fmt(ctl["recall"])}; by range: recall '
+            f'{by_range(ctl["recall_by_range"])}, precision {by_range(ctl["precision_by_range"])}'
+        )
+    bad = {k: v for k, v in out.get('duplicate_stamps', {}).items() if k.startswith('/waves')}
     if bad:
-        print(f"  WARNING: repeated stamps {bad} (kept the first): another graph on this ROS domain?")
-    tr = out["tracks"]
-    print("time to impact, |TTI_track - TTI_truth| (s), confirmed tracks associated by range")
-    print(f"  {'TTI truth':<10}{'n':>6}{'waves':>6}{'median':>9}{'95% interval':>15}{'p90':>9}{'covered':>9}"
-          f"   kinematic truth (range/speed now):{'n':>6}{'median':>9}{'p90':>9}")
+        print(f'  WARNING: repeated stamps {bad} (kept the first): another graph on this ROS domain?')
+    tr = out['tracks']
+    print('time to impact, |TTI_track - TTI_truth| (s), confirmed tracks associated by range')
+    print(
+        f'  {"TTI truth":<10}{"n":>6}{"waves":>6}{"median":>9}{"95% interval":>15}{"p90":>9}{"covered":>9}'
+        f'   kinematic truth (range/speed now):{"n":>6}{"median":>9}{"p90":>9}'
+    )
     for k in TTI_KEYS:
         ci = tr['tti_abs_error_median_ci95_s'][k]
-        ci_text = f"{_fmt(ci[0], '.2f')}-{_fmt(ci[1], '.2f')}" if ci else "-"
-        print(f"  {k + ' s':<10}{out['n_tti_samples'][k]:>6}{tr['n_tti_waves'][k]:>6}"
-              f"{_fmt(out['tti_abs_error_median_s'][k], '.2f'):>9}{ci_text:>15}"
-              f"{_fmt(out['tti_abs_error_p90_s'][k], '.2f'):>9}{_fmt(tr['tti_coverage'][k], '.2f'):>9}"
-              f"{'':>35}{tr['n_tti_kinematic_samples'][k]:>6}"
-              f"{_fmt(tr['tti_kinematic_abs_error_median_s'][k], '.2f'):>9}"
-              f"{_fmt(tr['tti_kinematic_abs_error_p90_s'][k], '.2f'):>9}")
-    print(f"  every associated sample of an arriving wave: n {tr['n_tti_samples_all']}, "
-          f"median {_fmt(tr['tti_abs_error_median_all_s'], '.2f')}")
-    fl = tr.get("tti_cv_floor")
+        ci_text = f'{_fmt(ci[0], ".2f")}-{_fmt(ci[1], ".2f")}' if ci else '-'
+        print(
+            f'  {k + " s":<10}{out["n_tti_samples"][k]:>6}{tr["n_tti_waves"][k]:>6}'
+            f'{_fmt(out["tti_abs_error_median_s"][k], ".2f"):>9}{ci_text:>15}'
+            f'{_fmt(out["tti_abs_error_p90_s"][k], ".2f"):>9}{_fmt(tr["tti_coverage"][k], ".2f"):>9}'
+            f'{"":>35}{tr["n_tti_kinematic_samples"][k]:>6}'
+            f'{_fmt(tr["tti_kinematic_abs_error_median_s"][k], ".2f"):>9}'
+            f'{_fmt(tr["tti_kinematic_abs_error_p90_s"][k], ".2f"):>9}'
+        )
+    print(
+        f'  every associated sample of an arriving wave: n {tr["n_tti_samples_all"]}, '
+        f'median {_fmt(tr["tti_abs_error_median_all_s"], ".2f")}'
+    )
+    fl = tr.get('tti_cv_floor')
     if fl:
-        print("  constant-velocity floor (truth range / truth speed now vs arrival), median s: "
-              + ", ".join(f"{k} s {_fmt(fl[k]['median_s'], '.2f')} (n {fl[k]['n']})" for k in TTI_KEYS))
-    print(f"  confirmed tracks {tr['n_confirmed_tracks']} ({tr['n_confirmed_tracks_never_associated']} never "
-          f"associated with a truth wave), associated samples {tr['n_associated_samples']}, "
-          f"truth waves tracked {tr['n_truth_waves_tracked']}, id switches {out['id_switches']}")
-    print(f"  wave height (track vs truth trough-to-crest): relative error median "
-          f"{_fmt(tr['track_height_rel_error_median'], '.2f')}, signed {_fmt(tr['track_height_rel_error_signed_median'], '.2f')} "
-          f"(n {tr['n_track_height_samples']})")
-    print(f"  closing speed > 0 for approaching waves: {_fmt(tr['closing_speed_positive_fraction'])}, "
-          f"|speed error| median {_fmt(tr['closing_speed_abs_error_median'], '.2f')} m/s, "
-          f"|range error| median {_fmt(tr['track_range_abs_error_median_m'], '.2f')} m")
+        print(
+            '  constant-velocity floor (truth range / truth speed now vs arrival), median s: '
+            + ', '.join(f'{k} s {_fmt(fl[k]["median_s"], ".2f")} (n {fl[k]["n"]})' for k in TTI_KEYS)
+        )
+    print(
+        f'  confirmed tracks {tr["n_confirmed_tracks"]} ({tr["n_confirmed_tracks_never_associated"]} never '
+        f'associated with a truth wave), associated samples {tr["n_associated_samples"]}, '
+        f'truth waves tracked {tr["n_truth_waves_tracked"]}, id switches {out["id_switches"]}'
+    )
+    print(
+        f'  wave height (track vs truth trough-to-crest): relative error median '
+        f'{_fmt(tr["track_height_rel_error_median"], ".2f")}, signed {_fmt(tr["track_height_rel_error_signed_median"], ".2f")} '
+        f'(n {tr["n_track_height_samples"]})'
+    )
+    print(
+        f'  closing speed > 0 for approaching waves: {_fmt(tr["closing_speed_positive_fraction"])}, '
+        f'|speed error| median {_fmt(tr["closing_speed_abs_error_median"], ".2f")} m/s, '
+        f'|range error| median {_fmt(tr["track_range_abs_error_median_m"], ".2f")} m'
+    )
 
 
 def main(argv: list[str]) -> int:
     """``wave eval waves``: see the module docstring."""
-    parser = argparse.ArgumentParser(prog="wave eval waves", description="Wave lines and tracks of a graph "
-                                     "output bag against the simulator truth it recorded.")
-    parser.add_argument("--bag", required=True, action="append",
-                        help="graph output (./wave run --out); repeat to pool several runs")
-    parser.add_argument("--input", action="append",
-                        help="the simulator bag that was replayed (left images, camera_info); with several "
-                             "--bag, one --input per --bag, in the same order")
-    parser.add_argument("--json", type=Path, help="write the metrics as JSON")
-    parser.add_argument("--max-range", type=float, default=EvalParams.max_range_m,
-                        help="m, effective range: truth crests beyond it are not scored (default 20)")
-    parser.add_argument("--max-dist", type=float, default=EvalParams.max_dist_px, help="px, match distance")
-    parser.add_argument("--min-height", type=float, default=EvalParams.min_height_m,
-                        help="m, smallest scored crest (prominence)")
-    parser.add_argument("--max-angle", type=float, default=EvalParams.max_angle_deg, help="deg, match angle")
-    parser.add_argument("--camera-height", type=float, default=None,
-                        help="m, camera over the water (default: estimated per frame from the truth crests)")
-    parser.add_argument("--no-by-input", action="store_true", help="skip the offline detector comparison")
+    parser = argparse.ArgumentParser(
+        prog='wave eval waves',
+        description='Wave lines and tracks of a graph output bag against the simulator truth it recorded.',
+    )
+    parser.add_argument(
+        '--bag', required=True, action='append', help='graph output (./wave run --out); repeat to pool several runs'
+    )
+    parser.add_argument(
+        '--input',
+        action='append',
+        help='the simulator bag that was replayed (left images, camera_info); with several '
+        '--bag, one --input per --bag, in the same order',
+    )
+    parser.add_argument('--json', type=Path, help='write the metrics as JSON')
+    parser.add_argument(
+        '--max-range',
+        type=float,
+        default=EvalParams.max_range_m,
+        help='m, effective range: truth crests beyond it are not scored (default 20)',
+    )
+    parser.add_argument('--max-dist', type=float, default=EvalParams.max_dist_px, help='px, match distance')
+    parser.add_argument(
+        '--min-height', type=float, default=EvalParams.min_height_m, help='m, smallest scored crest (prominence)'
+    )
+    parser.add_argument('--max-angle', type=float, default=EvalParams.max_angle_deg, help='deg, match angle')
+    parser.add_argument(
+        '--camera-height',
+        type=float,
+        default=None,
+        help='m, camera over the water (default: estimated per frame from the truth crests)',
+    )
+    parser.add_argument('--no-by-input', action='store_true', help='skip the offline detector comparison')
     args = parser.parse_args(argv)
-    params = EvalParams(max_dist_px=args.max_dist, max_angle_deg=args.max_angle, max_range_m=args.max_range,
-                        min_height_m=args.min_height)
+    params = EvalParams(
+        max_dist_px=args.max_dist,
+        max_angle_deg=args.max_angle,
+        max_range_m=args.max_range,
+        min_height_m=args.min_height,
+    )
     inputs = args.input or [None] * len(args.bag)
     if len(inputs) != len(args.bag):
-        raise ValueError(f"{len(args.bag)} --bag but {len(inputs)} --input: give one --input per --bag, or none")
-    out = evaluate_runs(list(zip(args.bag, inputs)), params, by_input=not args.no_by_input,
-                        camera_height=args.camera_height)
+        raise ValueError(f'{len(args.bag)} --bag but {len(inputs)} --input: give one --input per --bag, or none')
+    out = evaluate_runs(
+        list(zip(args.bag, inputs)), params, by_input=not args.no_by_input, camera_height=args.camera_height
+    )
     print_table(out)
     if args.json:
         args.json.parent.mkdir(parents=True, exist_ok=True)

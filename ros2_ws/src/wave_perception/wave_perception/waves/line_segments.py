@@ -12,6 +12,7 @@ each a small fit of up to ~1300 pixels; in numpy the per-call overhead dominated
 a 30 s scene at 0.5 m: refit + merge + grow 18.9 ms per frame in numpy, 2.4 ms compiled, with
 the same lines).
 """
+
 from __future__ import annotations
 
 import math
@@ -168,8 +169,8 @@ def _inliers(pts, p0u, p0v, p1u, p1v, band, extend):
     dv /= length
     reach = band + extend
     v = pts[:, 1]
-    lo = np.searchsorted(v, min(p0v, p1v) - reach, side="left")
-    hi = np.searchsorted(v, max(p0v, p1v) + reach, side="right")
+    lo = np.searchsorted(v, min(p0v, p1v) - reach, side='left')
+    hi = np.searchsorted(v, max(p0v, p1v) + reach, side='right')
     out = np.empty(max(hi - lo, 0), np.int64)
     k = 0
     for i in range(lo, hi):
@@ -286,8 +287,7 @@ def _grow(pts, rows, idxs, band, max_gap, min_length):
     for k in range(len(rows)):
         s = rows[k]
         idx = _inliers(pts, s[P0U], s[P0V], s[P1U], s[P1V], band, reach)
-        ok, f, fidx = _fit(pts, idx, max_gap, min_length, True,
-                           0.5 * (s[P0U] + s[P1U]), 0.5 * (s[P0V] + s[P1V]))
+        ok, f, fidx = _fit(pts, idx, max_gap, min_length, True, 0.5 * (s[P0U] + s[P1U]), 0.5 * (s[P0V] + s[P1V]))
         if ok and f[LENGTH] > s[LENGTH] + 0.5:
             rows[k] = f
             idxs[k] = fidx
@@ -603,8 +603,7 @@ def hole_area_behind(labels, areas, ok, p0u, p0v, p1u, p1v):
 
 
 @njit_cached
-def crest_height(dmap, p0u, p0v, p1u, p1v, rot, fx, fy, cx, cy, fb, cam_h, line_range, window_m,
-                 n_rows, top_rows):
+def crest_height(dmap, p0u, p0v, p1u, p1v, rot, fx, fy, cx, cy, fb, cam_h, line_range, window_m, n_rows, top_rows):
     """Trough-to-crest height (m) of the crest on the line p0-p1, from the disparity in front of
     (below) it.
 
@@ -650,7 +649,7 @@ def crest_height(dmap, p0u, p0v, p1u, p1v, rot, fx, fy, cx, cy, fb, cam_h, line_
     for k in range(n_rows):
         if cnt[k] < need:
             continue
-        e = _median(elev[k, :cnt[k]])
+        e = _median(elev[k, : cnt[k]])
         if k < top_rows:
             crest = max(crest, e)
         elif rng_sum[k] / cnt[k] >= line_range - window_m:

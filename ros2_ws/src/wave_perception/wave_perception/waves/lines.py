@@ -116,6 +116,7 @@ the boat's pitch and roll cancel.  The dip of the visible horizon (acos(R/(R+h))
 h = 2 m) is neglected, as in the horizon module.  base_link is assumed aligned with the camera
 (no yaw offset; ranges are from the camera).
 """
+
 from __future__ import annotations
 
 import math
@@ -126,9 +127,15 @@ from dataclasses import dataclass, field, replace
 import cv2
 import numpy as np
 
-from wave_perception.geometry.sea_plane import (CameraModel, attitude_from_horizon, camera_rotation,
-                                                horizon_from_attitude, project_sea_point, range_from_disparity,
-                                                sea_point)
+from wave_perception.geometry.sea_plane import (
+    CameraModel,
+    attitude_from_horizon,
+    camera_rotation,
+    horizon_from_attitude,
+    project_sea_point,
+    range_from_disparity,
+    sea_point,
+)
 from wave_perception.waves import line_segments
 
 # WaveLine.msg constants
@@ -136,7 +143,8 @@ SIZE_UNKNOWN, SIZE_SMALL, SIZE_MEDIUM, SIZE_LARGE = 0, 1, 2, 3
 RANGE_NONE, RANGE_FROM_DISPARITY, RANGE_FROM_HORIZON = 0, 1, 2
 # WaveLineArray.msg constants
 SOURCE_DISPARITY, SOURCE_CONFIDENCE, SOURCE_RGB = 0, 1, 2
-SOURCES = {"disparity": SOURCE_DISPARITY, "confidence": SOURCE_CONFIDENCE, "rgb": SOURCE_RGB}
+SOURCES = {'disparity': SOURCE_DISPARITY, 'confidence': SOURCE_CONFIDENCE, 'rgb': SOURCE_RGB}
+
 
 # --------------------------------------------------------------------------- results
 @dataclass
@@ -149,14 +157,14 @@ class DetectedLine:
     v2: float  # px
     rho: float  # px, Hough normal distance from the image origin
     theta: float  # rad, Hough normal angle from +u towards +v, [0, pi)
-    range: float = float("nan")  # m, horizontal range of the midpoint on the sea plane
-    range_std: float = float("nan")  # m
-    bearing: float = float("nan")  # rad, base_link, 0 ahead, + port
+    range: float = float('nan')  # m, horizontal range of the midpoint on the sea plane
+    range_std: float = float('nan')  # m
+    bearing: float = float('nan')  # rad, base_link, 0 ahead, + port
     range_source: int = RANGE_NONE
     occlusion_area: float = 0.0  # px^2, hole right behind the crest (0 = none found)
     size_class: int = SIZE_UNKNOWN
     score: float = 0.0  # [0, 1]
-    crest_height: float = float("nan")  # m, crest above the trough in front of it (NaN = unknown)
+    crest_height: float = float('nan')  # m, crest above the trough in front of it (NaN = unknown)
 
     @property
     def length(self) -> float:
@@ -183,7 +191,7 @@ class DetectionResult:
 class WaveLineParams:
     """Detector parameters (px unless stated)."""
 
-    source: str = "disparity"  # 'disparity' | 'confidence' | 'rgb'
+    source: str = 'disparity'  # 'disparity' | 'confidence' | 'rgb'
     # --- holes and edges
     confidence_threshold: float = 0.2  # confidence below this = invalid / low-confidence hole
     hole_min_area: int = 30  # px^2, smaller invalid regions are matcher noise
@@ -208,7 +216,7 @@ class WaveLineParams:
     edge_orientation_tol_deg: float = 45.0  # confidence/rgb: keep edges whose gradient is within
     #   this angle of the horizon normal (crests run roughly along the horizon); 90 keeps all
     # --- Hough
-    hough_mode: str = "probabilistic"  # 'standard' | 'probabilistic'
+    hough_mode: str = 'probabilistic'  # 'standard' | 'probabilistic'
     rho_res: float = 1.0  # px
     theta_res_deg: float = 0.5  # deg
     votes: int = 30  # accumulator threshold (edge pixels on the line)
@@ -241,12 +249,18 @@ class WaveLineParams:
     direction_gain: float = 0.2  # per-frame gain of the running circular mean (0..1]
     direction_reset_frames: int = 10  # frames with candidates but no accepted line -> re-acquire
     # --- size classes
-    size_metric: str = "area"  # 'area' (seed) | 'area_range2' (area * (range/10 m)^2)
-    size_quantiles: tuple[float, float] = (1.0 / 3.0, 2.0 / 3.0)  # two floats: hole-size quantiles between small / medium / large
+    size_metric: str = 'area'  # 'area' (seed) | 'area_range2' (area * (range/10 m)^2)
+    size_quantiles: tuple[float, float] = (
+        1.0 / 3.0,
+        2.0 / 3.0,
+    )  # two floats: hole-size quantiles between small / medium / large
     size_history: int = 60  # holes remembered for the quantiles
     size_min_history: int = 3  # fewer holes -> SIZE_UNKNOWN
     # --- ranging
-    disparity_band_px: tuple[float, float] = (2.0, 6.0)  # px, two floats: the band of rows below the line whose disparity ranges it
+    disparity_band_px: tuple[float, float] = (
+        2.0,
+        6.0,
+    )  # px, two floats: the band of rows below the line whose disparity ranges it
     disparity_read_px: float = 1.0  # px, the band's disparity fit is read this far below the line
     #   (the line sits on the boundary between the crest and the water or hole above it; read
     #   there, the fit put matched lines 4-5 % too far at 0-15 m and 7 % at 15-20 m: the rows
@@ -264,49 +278,66 @@ class WaveLineParams:
     def validate(self) -> None:
         """Raise ValueError naming the first bad parameter."""
         if self.source not in SOURCES:
-            raise ValueError(f"params: source must be one of {sorted(SOURCES)}, got {self.source!r}")
-        if self.hough_mode not in ("standard", "probabilistic"):
+            raise ValueError(f'params: source must be one of {sorted(SOURCES)}, got {self.source!r}')
+        if self.hough_mode not in ('standard', 'probabilistic'):
             raise ValueError(f"params: hough_mode must be 'standard' or 'probabilistic', got {self.hough_mode!r}")
-        if self.size_metric not in ("area", "area_range2"):
+        if self.size_metric not in ('area', 'area_range2'):
             raise ValueError(f"params: size_metric must be 'area' or 'area_range2', got {self.size_metric!r}")
-        for name in ("rho_res", "theta_res_deg", "min_length", "max_gap", "fit_band_px", "direction_tol_deg",
-                     "score_full_length_px", "merge_theta_deg"):
+        for name in (
+            'rho_res',
+            'theta_res_deg',
+            'min_length',
+            'max_gap',
+            'fit_band_px',
+            'direction_tol_deg',
+            'score_full_length_px',
+            'merge_theta_deg',
+        ):
             if not getattr(self, name) > 0:
-                raise ValueError(f"params: {name} must be > 0, got {getattr(self, name)}")
+                raise ValueError(f'params: {name} must be > 0, got {getattr(self, name)}')
         if self.votes < 1 or self.max_lines < 1 or self.size_history < 1:
-            raise ValueError("params: votes, max_lines and size_history must be >= 1")
+            raise ValueError('params: votes, max_lines and size_history must be >= 1')
         if not 0.0 < self.direction_gain <= 1.0:
-            raise ValueError(f"params: direction_gain must be in (0, 1], got {self.direction_gain}")
-        for name in ("size_quantiles", "disparity_band_px"):
+            raise ValueError(f'params: direction_gain must be in (0, 1], got {self.direction_gain}')
+        for name in ('size_quantiles', 'disparity_band_px'):
             if len(getattr(self, name)) != 2:
-                raise ValueError(f"params: {name} must be two numbers, got {getattr(self, name)}")
+                raise ValueError(f'params: {name} must be two numbers, got {getattr(self, name)}')
         q1, q2 = self.size_quantiles
         if not 0.0 < q1 < q2 < 1.0:
-            raise ValueError(f"params: size_quantiles must satisfy 0 < q1 < q2 < 1, got {self.size_quantiles}")
+            raise ValueError(f'params: size_quantiles must satisfy 0 < q1 < q2 < 1, got {self.size_quantiles}')
         if not self.max_range_m >= 0:
-            raise ValueError(f"params: max_range_m must be >= 0 (0 = no limit), got {self.max_range_m}")
+            raise ValueError(f'params: max_range_m must be >= 0 (0 = no limit), got {self.max_range_m}')
         if not self.ridge_prominence_m >= 0:
-            raise ValueError(f"params: ridge_prominence_m must be >= 0 (0 = off), got {self.ridge_prominence_m}")
+            raise ValueError(f'params: ridge_prominence_m must be >= 0 (0 = off), got {self.ridge_prominence_m}')
         if self.ridge_smooth_px < 0 or self.ridge_max_gap_px < 0:
-            raise ValueError(f"params: ridge_smooth_px and ridge_max_gap_px must be >= 0, got "
-                             f"{self.ridge_smooth_px}, {self.ridge_max_gap_px}")
+            raise ValueError(
+                f'params: ridge_smooth_px and ridge_max_gap_px must be >= 0, got '
+                f'{self.ridge_smooth_px}, {self.ridge_max_gap_px}'
+            )
         if not (self.crest_height_window_m > 0 and self.crest_height_rows >= 4 and self.min_crest_height_m >= 0):
-            raise ValueError(f"params: need crest_height_window_m > 0, crest_height_rows >= 4 and "
-                             f"min_crest_height_m >= 0, got {self.crest_height_window_m}, "
-                             f"{self.crest_height_rows}, {self.min_crest_height_m}")
+            raise ValueError(
+                f'params: need crest_height_window_m > 0, crest_height_rows >= 4 and '
+                f'min_crest_height_m >= 0, got {self.crest_height_window_m}, '
+                f'{self.crest_height_rows}, {self.min_crest_height_m}'
+            )
         if not self.min_crest_length_m >= 0:
-            raise ValueError(f"params: min_crest_length_m must be >= 0, got {self.min_crest_length_m}")
+            raise ValueError(f'params: min_crest_length_m must be >= 0, got {self.min_crest_length_m}')
         if not (self.merge_rho_px >= 0 and self.merge_gap_px >= 0):
-            raise ValueError(f"params: merge_rho_px and merge_gap_px must be >= 0, got "
-                             f"{self.merge_rho_px}, {self.merge_gap_px}")
+            raise ValueError(
+                f'params: merge_rho_px and merge_gap_px must be >= 0, got {self.merge_rho_px}, {self.merge_gap_px}'
+            )
         if self.disparity_min_samples < 3:
-            raise ValueError(f"params: disparity_min_samples must be >= 3 (an affine fit), got {self.disparity_min_samples}")
+            raise ValueError(
+                f'params: disparity_min_samples must be >= 3 (an affine fit), got {self.disparity_min_samples}'
+            )
         b0, b1 = self.disparity_band_px
         if not 0 <= b0 <= b1:
-            raise ValueError(f"params: disparity_band_px must satisfy 0 <= lo <= hi, got {self.disparity_band_px}")
+            raise ValueError(f'params: disparity_band_px must satisfy 0 <= lo <= hi, got {self.disparity_band_px}')
         if not 0 <= self.disparity_read_px <= b1:
-            raise ValueError(f"params: disparity_read_px must lie in [0, {b1}] (no farther below the line "
-                             f"than the band reaches), got {self.disparity_read_px}")
+            raise ValueError(
+                f'params: disparity_read_px must lie in [0, {b1}] (no farther below the line '
+                f'than the band reaches), got {self.disparity_read_px}'
+            )
 
 
 # --------------------------------------------------------------------------- helpers
@@ -330,7 +361,7 @@ def _hough_from_points(u1: float, v1: float, u2: float, v2: float) -> tuple[floa
 class _Segment:
     """A crest segment (px, crop coordinates): endpoints ordered by u, length, edge coverage."""
 
-    __slots__ = ("p0", "p1", "length", "coverage")
+    __slots__ = ('p0', 'p1', 'length', 'coverage')
 
     def __init__(self, row: np.ndarray):
         self.p0 = np.array([row[line_segments.P0U], row[line_segments.P0V]])
@@ -369,30 +400,30 @@ class WaveLineDetector:
     def dominant_relative(self) -> float:
         """rad, tracked dominant angle relative to the horizon normal (+ pi/2), NaN until known."""
         if self._dom is None:
-            return float("nan")
+            return float('nan')
         return float((math.atan2(self._dom[1], self._dom[0]) / 2.0) % math.pi)
 
     # ------------------------------------------------------------------ edges
     def _check_inputs(self, image, mask, disparity):
         if not isinstance(image, np.ndarray) or image.size == 0:
-            raise ValueError("image: expected a non-empty numpy array")
+            raise ValueError('image: expected a non-empty numpy array')
         src = self.params.source
-        if src == "rgb":
+        if src == 'rgb':
             if image.ndim not in (2, 3) or (image.ndim == 3 and image.shape[2] not in (1, 3, 4)):
                 raise ValueError(f"image: expected HxW or HxWx{{1,3,4}} for source 'rgb', got {image.shape}")
         elif image.ndim != 2:
-            raise ValueError(f"image: expected a 2-D {src} map, got shape {image.shape}")
+            raise ValueError(f'image: expected a 2-D {src} map, got shape {image.shape}')
         if not np.issubdtype(image.dtype, np.number):
-            raise ValueError(f"image: expected a numeric array, got dtype {image.dtype}")
+            raise ValueError(f'image: expected a numeric array, got dtype {image.dtype}')
         hw = image.shape[:2]
         if mask is not None:
             mask = np.asarray(mask)
             if mask.shape != hw:
-                raise ValueError(f"mask: shape {mask.shape} does not match image {hw}")
+                raise ValueError(f'mask: shape {mask.shape} does not match image {hw}')
         if disparity is not None:
             disparity = np.asarray(disparity)
             if disparity.shape != hw:
-                raise ValueError(f"disparity: shape {disparity.shape} does not match image {hw}")
+                raise ValueError(f'disparity: shape {disparity.shape} does not match image {hw}')
         return mask, disparity
 
     def _holes(self, invalid: np.ndarray, below: np.ndarray | None, top_band: np.ndarray):
@@ -417,26 +448,42 @@ class WaveLineDetector:
         p = self.params
         src = p.source
         h, w = image.shape[:2]
-        if src == "disparity":
+        if src == 'disparity':
             d = np.ascontiguousarray(image, dtype=np.float32)
-            with np.errstate(invalid="ignore"):
+            with np.errstate(invalid='ignore'):
                 valid = d > 0  # False for NaN too
             if mask is not None:
-                valid &= (mask >= p.confidence_threshold) if mask.dtype.kind == "f" else mask.astype(bool)
+                valid &= (mask >= p.confidence_threshold) if mask.dtype.kind == 'f' else mask.astype(bool)
             invalid = ~valid
             labels, areas, ok = self._holes(invalid, below, top_band)
             below_or_all = np.ones((h, w), bool) if below is None else below
-            edges = line_segments.disparity_edges(d, valid, labels, ok, below_or_all, float(p.jump_min_px),
-                                                  float(p.jump_rel), vh, bool(p.jump_over_sea_gradient))
+            edges = line_segments.disparity_edges(
+                d,
+                valid,
+                labels,
+                ok,
+                below_or_all,
+                float(p.jump_min_px),
+                float(p.jump_rel),
+                vh,
+                bool(p.jump_over_sea_gradient),
+            )
             if p.ridge_prominence_m > 0:
                 # crests that hide nothing (near ones, seen from above) leave no hole or jump
                 edges |= line_segments.elevation_ridges(
-                    d, valid, below_or_all, vh, ridge_scale, float(p.ridge_prominence_m),
-                    int(p.ridge_smooth_px), int(p.ridge_max_gap_px))
+                    d,
+                    valid,
+                    below_or_all,
+                    vh,
+                    ridge_scale,
+                    float(p.ridge_prominence_m),
+                    int(p.ridge_smooth_px),
+                    int(p.ridge_max_gap_px),
+                )
             hole = None  # not materialised (saves a full-image lookup)
             dmap = np.where(valid, d, np.nan) if mask is not None else d
             return edges, labels, areas, ok, hole, dmap
-        if src == "confidence":
+        if src == 'confidence':
             c = image.astype(np.float32, copy=False)
             c = np.where(np.isfinite(c), c, 0.0)
             c8 = np.clip(c * 255.0, 0, 255).astype(np.uint8)
@@ -482,32 +529,45 @@ class WaveLineDetector:
             return []
         pts = np.stack([us, vs], 1).astype(np.float64)
         # disparity: the crest boundary lies between the hole row and the valid row
-        v_shift = 0.5 if p.source == "disparity" else 0.0
+        v_shift = 0.5 if p.source == 'disparity' else 0.0
         pts[:, 1] -= v_shift
         e8 = edges.view(np.uint8)
         theta_res = math.radians(p.theta_res_deg)
-        merge = (p.fit_band_px, p.max_gap, p.min_length, math.radians(p.merge_theta_deg),
-                 p.merge_rho_px, p.merge_gap_px)
-        if p.hough_mode == "probabilistic":
-            raw = cv2.HoughLinesP(e8, p.rho_res, theta_res, p.votes, minLineLength=p.min_length,
-                                  maxLineGap=p.max_gap)
+        merge = (
+            p.fit_band_px,
+            p.max_gap,
+            p.min_length,
+            math.radians(p.merge_theta_deg),
+            p.merge_rho_px,
+            p.merge_gap_px,
+        )
+        if p.hough_mode == 'probabilistic':
+            raw = cv2.HoughLinesP(e8, p.rho_res, theta_res, p.votes, minLineLength=p.min_length, maxLineGap=p.max_gap)
             raw = np.zeros((0, 4)) if raw is None else raw.reshape(-1, 4).astype(np.float64)
             # the longest segments only: a cluttered edge map (grey image) yields hundreds
-            raw = raw[np.argsort(-np.hypot(raw[:, 2] - raw[:, 0], raw[:, 3] - raw[:, 1]))][:p.max_hough_lines]
+            raw = raw[np.argsort(-np.hypot(raw[:, 2] - raw[:, 0], raw[:, 3] - raw[:, 1]))][: p.max_hough_lines]
             raw[:, [1, 3]] -= v_shift
             rows = line_segments.segments_from_probabilistic(pts, np.ascontiguousarray(raw), *merge)
         else:
             raw = cv2.HoughLines(e8, p.rho_res, theta_res, p.votes)
-            raw = np.zeros((0, 2)) if raw is None else raw.reshape(-1, 2)[:p.max_hough_lines]
-            rows = line_segments.segments_from_standard(pts, np.ascontiguousarray(raw, dtype=np.float64),
-                                                        v_shift, *merge)
+            raw = np.zeros((0, 2)) if raw is None else raw.reshape(-1, 2)[: p.max_hough_lines]
+            rows = line_segments.segments_from_standard(
+                pts, np.ascontiguousarray(raw, dtype=np.float64), v_shift, *merge
+            )
         return [_Segment(r) for r in rows]
 
     # ------------------------------------------------------------------ main entry
-    def detect(self, image: np.ndarray, mask: np.ndarray | None = None, *,
-               camera: CameraModel, horizon: tuple[float, float] | None = None,
-               stamp_s: float | None = None, disparity: np.ndarray | None = None,
-               heave: float = 0.0) -> DetectionResult:
+    def detect(
+        self,
+        image: np.ndarray,
+        mask: np.ndarray | None = None,
+        *,
+        camera: CameraModel,
+        horizon: tuple[float, float] | None = None,
+        stamp_s: float | None = None,
+        disparity: np.ndarray | None = None,
+        heave: float = 0.0,
+    ) -> DetectionResult:
         """Find crest lines in one image.
 
         image: disparity (float px, NaN or <= 0 invalid) for source 'disparity'; confidence
@@ -522,12 +582,12 @@ class WaveLineDetector:
         IMU attitude of the camera, and the IMU heave.
         """
         if not math.isfinite(heave):
-            raise ValueError(f"heave: must be finite, got {heave}")
+            raise ValueError(f'heave: must be finite, got {heave}')
         p = self.params
         if not isinstance(camera, CameraModel):
-            raise ValueError("camera: expected a wave_lines.CameraModel")
+            raise ValueError('camera: expected a wave_lines.CameraModel')
         if stamp_s is not None and not math.isfinite(stamp_s):
-            raise ValueError(f"stamp_s: must be finite, got {stamp_s}")
+            raise ValueError(f'stamp_s: must be finite, got {stamp_s}')
         mask, disparity = self._check_inputs(image, mask, disparity)
         r0 = 0
         if horizon is not None:
@@ -542,8 +602,9 @@ class WaveLineDetector:
                 # the sea: start at its highest point inside the image
                 fov = math.atan2(max(camera.cx, w_full - camera.cx), camera.fx) * 1.2
                 b = np.linspace(-fov, fov, 33)
-                uc, vc = project_sea_point(p.max_range_m * np.cos(b), p.max_range_m * np.sin(b), camera,
-                                           roll, pitch, heave)
+                uc, vc = project_sea_point(
+                    p.max_range_m * np.cos(b), p.max_range_m * np.sin(b), camera, roll, pitch, heave
+                )
                 inside = np.isfinite(vc) & (uc >= 0) & (uc <= w_full - 1)
                 if inside.any():
                     v_top = max(v_top, float(vc[inside].min()))
@@ -575,7 +636,8 @@ class WaveLineDetector:
         # elevation of a pixel up to a constant: -scale (v - v_horizon) / d, the drop below the camera
         ridge_scale = camera.disparity_focal * camera.baseline * math.cos(pitch) / (camera.fy * math.hypot(1.0, hs))
         edges, labels, areas, ok, hole, dmap = self._edges(
-            image, mask, below, top_band, hs * np.arange(w, dtype=np.float64) + hi, ridge_scale)
+            image, mask, below, top_band, hs * np.arange(w, dtype=np.float64) + hi, ridge_scale
+        )
         if below is not None:
             edges &= below
         self.last_edges = edges
@@ -590,9 +652,12 @@ class WaveLineDetector:
 
         # horizon filter
         if horizon is not None:
-            segs = [s for s in segs
-                    if s.p0[1] >= slope * s.p0[0] + intercept + p.horizon_margin_px - 1e-9
-                    and s.p1[1] >= slope * s.p1[0] + intercept + p.horizon_margin_px - 1e-9]
+            segs = [
+                s
+                for s in segs
+                if s.p0[1] >= slope * s.p0[0] + intercept + p.horizon_margin_px - 1e-9
+                and s.p1[1] >= slope * s.p1[0] + intercept + p.horizon_margin_px - 1e-9
+            ]
         hz_theta = math.atan2(1.0, -hs)  # Hough angle of the horizon's normal
         geo = []
         for s in segs:
@@ -631,12 +696,20 @@ class WaveLineDetector:
                 if self._frames_without >= p.direction_reset_frames:
                     self._dom = None
                     self._frames_without = 0
-            geo = [(g[0], g[1], g[2], g[3], g[4] * (1.0 - 0.5 * d / tol))
-                   for g, a, d in zip(geo, acc, dev) if a]
+            geo = [(g[0], g[1], g[2], g[3], g[4] * (1.0 - 0.5 * d / tol)) for g, a, d in zip(geo, acc, dev) if a]
 
-        cand = [DetectedLine(u1=float(s.p0[0]), v1=float(s.p0[1]), u2=float(s.p1[0]), v2=float(s.p1[1]),
-                             rho=float(rho), theta=float(theta), score=float(np.clip(score, 0.0, 1.0)))
-                for s, rho, theta, rel, score in geo]
+        cand = [
+            DetectedLine(
+                u1=float(s.p0[0]),
+                v1=float(s.p0[1]),
+                u2=float(s.p1[0]),
+                v2=float(s.p1[1]),
+                rho=float(rho),
+                theta=float(theta),
+                score=float(np.clip(score, 0.0, 1.0)),
+            )
+            for s, rho, theta, rel, score in geo
+        ]
         self._ranges(cand, camera, roll, pitch, att_std, dmap, heave)
         rot = camera_rotation(roll, pitch)
         lines: list[DetectedLine] = []
@@ -652,7 +725,8 @@ class WaveLineDetector:
                     continue  # False for NaN: a line of unknown height is kept
             if labels is not None:
                 ln.occlusion_area = line_segments.hole_area_behind(
-                    labels, areas, ok, float(s.p0[0]), float(s.p0[1]), float(s.p1[0]), float(s.p1[1]))
+                    labels, areas, ok, float(s.p0[0]), float(s.p0[1]), float(s.p1[0]), float(s.p1[1])
+                )
             lines.append(ln)
         # size classes relative to the recent hole sizes (this frame included)
         metric = [self._size_metric(ln) for ln in lines]
@@ -665,50 +739,82 @@ class WaveLineDetector:
                 if m is not None:
                     ln.size_class = SIZE_SMALL if m <= q1 else (SIZE_MEDIUM if m <= q2 else SIZE_LARGE)
         lines.sort(key=lambda ln: -ln.score)
-        lines = lines[:p.max_lines]
+        lines = lines[: p.max_lines]
         if r0:
             for ln in lines:  # back to full-image rows
                 ln.v1 += r0
                 ln.v2 += r0
                 ln.rho, ln.theta = _hough_from_points(ln.u1, ln.v1, ln.u2, ln.v2)
 
-        dom = float("nan")
+        dom = float('nan')
         if self._dom is not None:
             dom = (self.dominant_relative + hz_theta - math.pi / 2) % math.pi
-        return DetectionResult(stamp_s=stamp_s, source=SOURCES[p.source], dominant_theta=dom,
-                               horizon_used=horizon is not None, camera_height=camera.camera_height + heave,
-                               lines=lines, n_candidates=n_cand, n_rejected_direction=n_rej)
+        return DetectionResult(
+            stamp_s=stamp_s,
+            source=SOURCES[p.source],
+            dominant_theta=dom,
+            horizon_used=horizon is not None,
+            camera_height=camera.camera_height + heave,
+            lines=lines,
+            n_candidates=n_cand,
+            n_rejected_direction=n_rej,
+        )
 
     # ------------------------------------------------------------------ per-line quantities
     def _size_metric(self, ln: DetectedLine):
         if ln.occlusion_area <= 0:
             return None
-        if self.params.size_metric == "area_range2":
+        if self.params.size_metric == 'area_range2':
             if not math.isfinite(ln.range):
                 return None
             return ln.occlusion_area * (ln.range / 10.0) ** 2
         return ln.occlusion_area
 
-    def _crest_height(self, ln: DetectedLine, dmap: np.ndarray, camera: CameraModel, rot: np.ndarray,
-                      heave: float) -> float:
+    def _crest_height(
+        self, ln: DetectedLine, dmap: np.ndarray, camera: CameraModel, rot: np.ndarray, heave: float
+    ) -> float:
         """m, the line's crest above the trough within crest_height_window_m in front of it
         (:func:`line_segments.crest_height`); NaN without a range or enough valid disparity."""
         p = self.params
         if not (math.isfinite(ln.range) and ln.range > 0):
-            return float("nan")
+            return float('nan')
         top_rows = 3
         h = camera.camera_height + heave
         # rows down to the flat sea's image of range - window (small-angle bound), then the cap
         near = max(ln.range - p.crest_height_window_m, 0.25)
-        n_rows = int(min(p.crest_height_rows,
-                         max(math.ceil(camera.fy * h * (1.0 / near - 1.0 / ln.range)), 0) + top_rows + 1))
+        n_rows = int(
+            min(p.crest_height_rows, max(math.ceil(camera.fy * h * (1.0 / near - 1.0 / ln.range)), 0) + top_rows + 1)
+        )
         ok, height = line_segments.crest_height(
-            dmap, ln.u1, ln.v1, ln.u2, ln.v2, rot, camera.fx, camera.fy, camera.cx, camera.cy,
-            camera.disparity_focal * camera.baseline, h, ln.range, p.crest_height_window_m, n_rows, top_rows)
-        return float(height) if ok else float("nan")
+            dmap,
+            ln.u1,
+            ln.v1,
+            ln.u2,
+            ln.v2,
+            rot,
+            camera.fx,
+            camera.fy,
+            camera.cx,
+            camera.cy,
+            camera.disparity_focal * camera.baseline,
+            h,
+            ln.range,
+            p.crest_height_window_m,
+            n_rows,
+            top_rows,
+        )
+        return float(height) if ok else float('nan')
 
-    def _ranges(self, lines: list[DetectedLine], camera: CameraModel, roll: float, pitch: float,
-                att_std: float, dmap: np.ndarray | None, heave: float = 0.0) -> None:
+    def _ranges(
+        self,
+        lines: list[DetectedLine],
+        camera: CameraModel,
+        roll: float,
+        pitch: float,
+        att_std: float,
+        dmap: np.ndarray | None,
+        heave: float = 0.0,
+    ) -> None:
         """Range, range_std, bearing and range_source of each line's midpoint (from disparity: of
         the point disparity_read_px below it; see the module docstring), in place; all lines in
         one pass of the camera geometry."""
@@ -723,18 +829,26 @@ class WaveLineDetector:
         if dmap is not None:
             for i, (u1, v1, u2, v2) in enumerate(ends):
                 ok, d_i, r_i = line_segments.disparity_at_line(
-                    dmap, u1, v1, u2, v2, float(p.disparity_band_px[0]), float(p.disparity_band_px[1]),
-                    int(p.disparity_min_samples), float(p.disparity_read_px))
+                    dmap,
+                    u1,
+                    v1,
+                    u2,
+                    v2,
+                    float(p.disparity_band_px[0]),
+                    float(p.disparity_band_px[1]),
+                    int(p.disparity_min_samples),
+                    float(p.disparity_read_px),
+                )
                 if ok and d_i > 0:
                     d_mid[i], res_std[i] = d_i, r_i
         rng_d, bearing_d = range_from_disparity(um, vm + p.disparity_read_px, d_mid, camera, roll, pitch)
         # Z = fB/d -> sigma_Z = Z^2 sigma_d / (fB); sigma_d: matcher noise or the fit residual,
         # whichever is larger (matcher errors are correlated along a line)
-        std_d = rng_d ** 2 * np.maximum(p.disparity_std_px, res_std) / (camera.disparity_focal * camera.baseline)
+        std_d = rng_d**2 * np.maximum(p.disparity_std_px, res_std) / (camera.disparity_focal * camera.baseline)
         # range = h / tan(delta): dR/ddelta = -h / sin^2(delta); dR/dh = R / h
         h = camera.camera_height + heave
         sig_delta = math.hypot(math.atan(p.line_std_px / camera.fy), att_std)
-        with np.errstate(divide="ignore", invalid="ignore"):
+        with np.errstate(divide='ignore', invalid='ignore'):
             std_h = np.hypot(h / np.sin(dep) ** 2 * sig_delta, rng_h / h * p.height_std_m)
         for i, ln in enumerate(lines):
             if np.isfinite(d_mid[i]):
@@ -748,11 +862,15 @@ class WaveLineDetector:
 
 
 # --------------------------------------------------------------------------- synthetic scene + benchmark
-def synthetic_sea_disparity(width: int = 640, height: int = 360, v_horizon: float = 180.0,
-                            slope_a: float = 0.12, crests=((220.0, 8.0, 40.0, 500.0),
-                                                           (260.0, 16.0, 120.0, 560.0),
-                                                           (320.0, 30.0, 60.0, 600.0)),
-                            noise_px: float = 0.05, seed: int = 0) -> np.ndarray:
+def synthetic_sea_disparity(
+    width: int = 640,
+    height: int = 360,
+    v_horizon: float = 180.0,
+    slope_a: float = 0.12,
+    crests=((220.0, 8.0, 40.0, 500.0), (260.0, 16.0, 120.0, 560.0), (320.0, 30.0, 60.0, 600.0)),
+    noise_px: float = 0.05,
+    seed: int = 0,
+) -> np.ndarray:
     """Sea-plane disparity d = slope_a*(v - v_horizon) (px), NaN above the horizon, with an
     occlusion hole (NaN) of the given height just above each horizontal crest.
 
@@ -778,8 +896,8 @@ def warm_up(params: WaveLineParams | None = None) -> float:
     cam = CameraModel(fx=500.0, fy=500.0, cx=320.0, cy=180.0, baseline=0.12, camera_height=1.0)
     d = synthetic_sea_disparity()
     confidence = np.where(np.isfinite(d), 1.0, 0.0).astype(np.float32)
-    base = replace(params or WaveLineParams(), source="disparity")
-    for mode in ("probabilistic", "standard"):
+    base = replace(params or WaveLineParams(), source='disparity')
+    for mode in ('probabilistic', 'standard'):
         det = WaveLineDetector(replace(base, hough_mode=mode))
         det.detect(d, confidence, camera=cam, horizon=(0.0, 180.0))
         det.detect(d, camera=cam)
@@ -789,8 +907,7 @@ def warm_up(params: WaveLineParams | None = None) -> float:
     line_segments.hole_area_behind(labels, np.zeros(1), np.zeros(1, bool), 40.0, 219.5, 500.0, 219.5)
     valid = np.isfinite(d)
     line_segments.elevation_ridges(d, valid, valid, np.full(d.shape[1], 180.0), 0.12, 0.08, 4, 3)
-    line_segments.crest_height(d, 40.0, 219.5, 500.0, 219.5, camera_rotation(0.0, 0.0), 500.0, 500.0, 320.0,
-                               180.0, 60.0, 1.0, 10.0, 7.0, 40, 3)
+    line_segments.crest_height(
+        d, 40.0, 219.5, 500.0, 219.5, camera_rotation(0.0, 0.0), 500.0, 500.0, 320.0, 180.0, 60.0, 1.0, 10.0, 7.0, 40, 3
+    )
     return time.perf_counter() - t0
-
-

@@ -11,6 +11,7 @@ Plain module behind the wave_lines node (no ROS). Stamps are ROS time in integer
   that attitude implies.
 * ``auto``: the horizon if there is one, else the IMU, else ``none`` (the nominal attitude).
 """
+
 from __future__ import annotations
 
 import bisect
@@ -20,7 +21,7 @@ from typing import Any
 from wave_perception.geometry.attitude import camera_attitude_from_imu
 from wave_perception.geometry.sea_plane import CameraModel, horizon_from_attitude
 
-MODES = ("auto", "horizon", "imu", "none")
+MODES = ('auto', 'horizon', 'imu', 'none')
 
 
 class MotionReference:
@@ -31,20 +32,28 @@ class MotionReference:
     IMU sample must be this close to the frame.
     """
 
-    def __init__(self, mode: str = "auto", horizon_max_age_s: float = 0.15, mount_roll: float = 0.0,
-                 mount_pitch: float = 0.0, imu_time_offset_ns: int = 0, imu_max_gap_ns: int = 50_000_000,
-                 horizons: int = 256, imu_samples: int = 2000) -> None:
+    def __init__(
+        self,
+        mode: str = 'auto',
+        horizon_max_age_s: float = 0.15,
+        mount_roll: float = 0.0,
+        mount_pitch: float = 0.0,
+        imu_time_offset_ns: int = 0,
+        imu_max_gap_ns: int = 50_000_000,
+        horizons: int = 256,
+        imu_samples: int = 2000,
+    ) -> None:
         if mode not in MODES:
-            raise ValueError(f"reference must be one of {', '.join(MODES)}, got {mode!r}")
+            raise ValueError(f'reference must be one of {", ".join(MODES)}, got {mode!r}')
         if not horizon_max_age_s >= 0:
-            raise ValueError(f"horizon_max_age must be >= 0 s, got {horizon_max_age_s!r}")
+            raise ValueError(f'horizon_max_age must be >= 0 s, got {horizon_max_age_s!r}')
         self.mode = mode
         self.horizon_max_age_ns = int(horizon_max_age_s * 1e9)
         self.mount_roll, self.mount_pitch = float(mount_roll), float(mount_pitch)
         self.imu_time_offset_ns = int(imu_time_offset_ns)
         self.imu_max_gap_ns = int(imu_max_gap_ns)
         self._horizons: deque[tuple[int, float, float]] = deque(maxlen=horizons)
-        self._newest_horizon_ns: int | None = None   # of any horizon message, valid or not
+        self._newest_horizon_ns: int | None = None  # of any horizon message, valid or not
         self._imu_stamps: deque[int] = deque(maxlen=imu_samples)
         self._imu_quats: deque[tuple[float, float, float, float]] = deque(maxlen=imu_samples)
 
@@ -60,7 +69,7 @@ class MotionReference:
         horizon, a horizon node is up (``publisher_seen``), and no horizon of this frame or a later
         one has arrived yet. (The buffers hold ``horizons`` lines and ``imu_samples`` orientations:
         enough for a frame that waited behind a replay's backlog.)"""
-        if self.mode not in ("auto", "horizon"):
+        if self.mode not in ('auto', 'horizon'):
             return False
         if not publisher_seen:
             return False
@@ -91,16 +100,16 @@ class MotionReference:
 
     def select(self, stamp_ns: int, camera: CameraModel) -> tuple[str, tuple[float, float] | None]:
         """(reference used: 'horizon' | 'imu' | 'none', horizon line (slope, intercept) or None)."""
-        if self.mode in ("auto", "horizon"):
+        if self.mode in ('auto', 'horizon'):
             h = self.horizon_at(stamp_ns)
             if h is not None:
-                return "horizon", h
-        if self.mode in ("auto", "imu"):
+                return 'horizon', h
+        if self.mode in ('auto', 'imu'):
             q = self.imu_at(stamp_ns)
             if q is not None:
                 roll, pitch = camera_attitude_from_imu(q, self.mount_roll, self.mount_pitch)
-                return "imu", horizon_from_attitude(roll, pitch, camera)
-        return "none", None
+                return 'imu', horizon_from_attitude(roll, pitch, camera)
+        return 'none', None
 
 
 class HorizonWait:
@@ -114,12 +123,12 @@ class HorizonWait:
 
     def __init__(self, motion: MotionReference, wait_s: float, max_frames: int, expect_first: bool = False):
         if not wait_s >= 0:
-            raise ValueError(f"horizon_wait must be >= 0 s, got {wait_s}")
+            raise ValueError(f'horizon_wait must be >= 0 s, got {wait_s}')
         self.motion = motion
         self.wait_s = float(wait_s)
         self.max_frames = int(max_frames)
         self.expect_first = bool(expect_first)
-        self.gave_up_first = False   # set once, when a wait for the first horizon timed out
+        self.gave_up_first = False  # set once, when a wait for the first horizon timed out
         self._frames: deque[tuple[float, int, Any]] = deque()
 
     def __len__(self) -> int:

@@ -84,6 +84,7 @@ from triangulation) need only the attitude to be made horizontal, and depend on 
 The tracker itself only labels its output with ``reference``: it tracks whatever ranges it gets.
 Ranges are from the camera; the bow offset (if the camera is not at the bow) is the caller's.
 """
+
 from __future__ import annotations
 
 import math
@@ -99,15 +100,23 @@ from wave_perception.geometry.sea_plane import CameraModel, attitude_from_horizo
 from wave_perception.waves.lines import SIZE_UNKNOWN
 
 REFERENCE_NONE, REFERENCE_HORIZON, REFERENCE_IMU = 0, 1, 2
-REFERENCES = {"none": REFERENCE_NONE, "horizon": REFERENCE_HORIZON, "imu": REFERENCE_IMU}
+REFERENCES = {'none': REFERENCE_NONE, 'horizon': REFERENCE_HORIZON, 'imu': REFERENCE_IMU}
 
-_INF = float("inf")
+_INF = float('inf')
 
 
 # --------------------------------------------------------------------------- motion compensation
-def image_point_to_range(u: float, v: float, camera: CameraModel, reference: str = "horizon", *,
-                         horizon: tuple[float, float] | None = None, roll: float | None = None,
-                         pitch: float | None = None, heave: float = 0.0) -> tuple[float, float]:
+def image_point_to_range(
+    u: float,
+    v: float,
+    camera: CameraModel,
+    reference: str = 'horizon',
+    *,
+    horizon: tuple[float, float] | None = None,
+    roll: float | None = None,
+    pitch: float | None = None,
+    heave: float = 0.0,
+) -> tuple[float, float]:
     """(range m, bearing rad) on the mean water plane of image point (u, v) px.
 
     reference 'horizon': horizon = (slope, intercept) of v = slope*u + intercept is required; the
@@ -117,16 +126,16 @@ def image_point_to_range(u: float, v: float, camera: CameraModel, reference: str
     used by 'horizon' and 'imu'.  range is NaN for points at or above the horizon.
     """
     if not (math.isfinite(u) and math.isfinite(v) and math.isfinite(heave)):
-        raise ValueError(f"image point: u, v and heave must be finite, got ({u}, {v}, {heave})")
-    if reference == "horizon":
+        raise ValueError(f'image point: u, v and heave must be finite, got ({u}, {v}, {heave})')
+    if reference == 'horizon':
         if horizon is None:
             raise ValueError("reference 'horizon' needs a horizon line (slope, intercept)")
         r, p = attitude_from_horizon(float(horizon[0]), float(horizon[1]), camera)
-    elif reference == "imu":
+    elif reference == 'imu':
         if roll is None or pitch is None or not (math.isfinite(roll) and math.isfinite(pitch)):
             raise ValueError("reference 'imu' needs finite roll and pitch (rad)")
         r, p = roll, pitch
-    elif reference == "none":
+    elif reference == 'none':
         r, p, heave = camera.nominal_roll, camera.nominal_pitch, 0.0
     else:
         raise ValueError(f"reference must be 'horizon', 'imu' or 'none', got {reference!r}")
@@ -140,18 +149,24 @@ class WaveMeasurement:
     """One crest line as the tracker needs it (units as WaveLine.msg)."""
 
     range: float  # m
-    range_std: float = float("nan")  # m, NaN = unknown (fraction model is used)
+    range_std: float = float('nan')  # m, NaN = unknown (fraction model is used)
     bearing: float = 0.0  # rad, base_link
     size_class: int = SIZE_UNKNOWN
     occlusion_area: float = 0.0  # px^2
-    crest_height: float = float("nan")  # m, NaN = unknown
+    crest_height: float = float('nan')  # m, NaN = unknown
 
 
 def _as_measurement(ln) -> WaveMeasurement:
     """A WaveMeasurement from an object with range/range_std/bearing/size_class/occlusion_area and
     optionally crest_height (wave_lines.DetectedLine or a WaveLine message)."""
-    return WaveMeasurement(float(ln.range), float(ln.range_std), float(ln.bearing), int(ln.size_class),
-                           float(ln.occlusion_area), float(getattr(ln, "crest_height", math.nan)))
+    return WaveMeasurement(
+        float(ln.range),
+        float(ln.range_std),
+        float(ln.bearing),
+        int(ln.size_class),
+        float(ln.occlusion_area),
+        float(getattr(ln, 'crest_height', math.nan)),
+    )
 
 
 def measurements_from_lines(lines: Iterable) -> list[WaveMeasurement]:
@@ -168,7 +183,7 @@ class TrackerParams:
     gate_max_m: float = 15.0  # m, absolute cap on the range innovation
     bearing_gate_rad: float = math.radians(10.0)  # rad, max bearing difference line - track
     accel_psd: float = 2.0  # m^2/s^3, white-noise acceleration spectral density (see module doc)
-    meas_noise: str = "fraction"  # 'fraction' (range_std_fraction x range) | 'line' (the line's range_std)
+    meas_noise: str = 'fraction'  # 'fraction' (range_std_fraction x range) | 'line' (the line's range_std)
     range_std_fraction: float = 0.05  # range std as a fraction of range ('fraction' / fallback)
     min_range_std: float = 0.05  # m, floor of the measurement std
     max_range_rel_std: float = 0.15  # lines whose own range_std exceeds this fraction of their range are not tracked
@@ -187,30 +202,44 @@ class TrackerParams:
     max_misses: int = 3  # confirmed track deleted after more consecutive misses than this
     min_line_height_m: float = 0.06  # m, lines whose crest height is known and lower are not tracked; 0 = off
     height_history: int = 10  # the track's height is the median of its last this many known line heights
-    reference: str = "horizon"  # 'horizon' | 'imu' | 'none' (reported in the snapshot)
+    reference: str = 'horizon'  # 'horizon' | 'imu' | 'none' (reported in the snapshot)
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad parameter."""
-        for name in ("gate_sigmas", "gate_max_m", "bearing_gate_rad", "accel_psd", "max_range_rel_std",
-                     "range_std_fraction", "init_speed_std", "max_speed", "confirm_speed_std",
-                     "confirm_speed_rel", "confirm_speed_floor",
-                     "bearing_std_rad", "clutter_density", "confirm_llr"):
+        for name in (
+            'gate_sigmas',
+            'gate_max_m',
+            'bearing_gate_rad',
+            'accel_psd',
+            'max_range_rel_std',
+            'range_std_fraction',
+            'init_speed_std',
+            'max_speed',
+            'confirm_speed_std',
+            'confirm_speed_rel',
+            'confirm_speed_floor',
+            'bearing_std_rad',
+            'clutter_density',
+            'confirm_llr',
+        ):
             val = getattr(self, name)
             if not (isinstance(val, (int, float)) and math.isfinite(val) and val > 0):
-                raise ValueError(f"tracker params: {name} must be a finite number > 0, got {val!r}")
-        if self.meas_noise not in ("line", "fraction"):
+                raise ValueError(f'tracker params: {name} must be a finite number > 0, got {val!r}')
+        if self.meas_noise not in ('line', 'fraction'):
             raise ValueError(f"tracker params: meas_noise must be 'line' or 'fraction', got {self.meas_noise!r}")
         if self.reference not in REFERENCES:
-            raise ValueError(f"tracker params: reference must be one of {sorted(REFERENCES)}, got {self.reference!r}")
+            raise ValueError(f'tracker params: reference must be one of {sorted(REFERENCES)}, got {self.reference!r}')
         if not (self.min_line_height_m >= 0 and self.height_history >= 1):
-            raise ValueError(f"tracker params: need min_line_height_m >= 0 and height_history >= 1, got "
-                             f"{self.min_line_height_m}, {self.height_history}")
+            raise ValueError(
+                f'tracker params: need min_line_height_m >= 0 and height_history >= 1, got '
+                f'{self.min_line_height_m}, {self.height_history}'
+            )
         if self.confirm_hits < 1 or self.max_misses < 0:
-            raise ValueError("tracker params: confirm_hits must be >= 1 and max_misses >= 0")
+            raise ValueError('tracker params: confirm_hits must be >= 1 and max_misses >= 0')
         if not 0.0 < self.detection_prob < 1.0:
-            raise ValueError(f"tracker params: detection_prob must be in (0, 1), got {self.detection_prob}")
+            raise ValueError(f'tracker params: detection_prob must be in (0, 1), got {self.detection_prob}')
         if not self.delete_llr < self.confirm_llr:
-            raise ValueError("tracker params: delete_llr must be < confirm_llr")
+            raise ValueError('tracker params: delete_llr must be < confirm_llr')
 
 
 @dataclass
@@ -254,13 +283,25 @@ class TrackSnapshot:
 
 
 class _Track:
-    __slots__ = ("id", "kf", "hits", "misses", "score", "first_seen", "bearing",
-                 "size_class", "occlusion_area", "confirmed", "heights", "height")
+    __slots__ = (
+        'id',
+        'kf',
+        'hits',
+        'misses',
+        'score',
+        'first_seen',
+        'bearing',
+        'size_class',
+        'occlusion_area',
+        'confirmed',
+        'heights',
+        'height',
+    )
 
     def __init__(self, tid: int, m: WaveMeasurement, r_var: float, stamp: float, p: TrackerParams):
         kf = KalmanFilter(dim_x=2, dim_z=1)
         kf.x = np.array([[m.range], [p.init_speed]])
-        kf.P = np.diag([r_var, p.init_speed_std ** 2])
+        kf.P = np.diag([r_var, p.init_speed_std**2])
         kf.H = np.array([[1.0, 0.0]])
         kf.R = np.array([[r_var]])
         self.id, self.kf = tid, kf
@@ -282,14 +323,14 @@ class _Track:
 def _checked_stamp(stamp_s) -> float:
     """stamp_s as float seconds; ValueError unless it is a finite number."""
     if not isinstance(stamp_s, (int, float, np.floating, np.integer)) or not math.isfinite(stamp_s):
-        raise ValueError(f"stamp_s: must be a finite number of seconds, got {stamp_s!r}")
+        raise ValueError(f'stamp_s: must be a finite number of seconds, got {stamp_s!r}')
     return float(stamp_s)
 
 
 def _transition(dt: float, accel_psd: float) -> tuple[np.ndarray, np.ndarray]:
     """(F, Q) of the constant-velocity model over dt s (module docstring)."""
     F = np.array([[1.0, -dt], [0.0, 1.0]])
-    Q = accel_psd * np.array([[dt ** 3 / 3.0, -dt ** 2 / 2.0], [-dt ** 2 / 2.0, dt]])
+    Q = accel_psd * np.array([[dt**3 / 3.0, -(dt**2) / 2.0], [-(dt**2) / 2.0, dt]])
     return F, Q
 
 
@@ -311,7 +352,7 @@ class WaveTracker:
     def _r_var(self, m: WaveMeasurement) -> float:
         p = self.params
         s = m.range_std
-        if p.meas_noise == "fraction" or not (math.isfinite(s) and s > 0):
+        if p.meas_noise == 'fraction' or not (math.isfinite(s) and s > 0):
             s = p.range_std_fraction * m.range
         return max(s, p.min_range_std) ** 2
 
@@ -323,8 +364,9 @@ class WaveTracker:
         if self._last is not None and stamp_s <= self._last:
             self.dropped_frames += 1
             snap = self._snapshot if self._snapshot is not None else TrackSnapshot(self._last, REFERENCES[p.reference])
-            return TrackSnapshot(**{**snap.__dict__, "tracks": list(snap.tracks), "dropped": True,
-                                    "dropped_frames": self.dropped_frames})
+            return TrackSnapshot(
+                **{**snap.__dict__, 'tracks': list(snap.tracks), 'dropped': True, 'dropped_frames': self.dropped_frames}
+            )
         meas = []
         for m in measurements:
             try:
@@ -367,12 +409,16 @@ class WaveTracker:
             S = pv[:, None] + np.array(r_vars)[None, :]
             d2 = y * y / S
             db = np.abs((mb[None, :] - tb[:, None] + np.pi) % (2 * np.pi) - np.pi)
-            gated = (d2 <= p.gate_sigmas ** 2) & (np.abs(y) <= p.gate_max_m) & (db <= p.bearing_gate_rad)
+            gated = (d2 <= p.gate_sigmas**2) & (np.abs(y) <= p.gate_max_m) & (db <= p.bearing_gate_rad)
             nb2 = (db / p.bearing_std_rad) ** 2
             cost = np.where(gated, d2 + np.log(S) + nb2, 1e9)
             rows, cols = linear_sum_assignment(cost)
-            hit_llr = (math.log(p.detection_prob) - math.log(p.clutter_density)
-                       - math.log(2 * math.pi * p.bearing_std_rad) - 0.5 * (d2 + np.log(S) + nb2))
+            hit_llr = (
+                math.log(p.detection_prob)
+                - math.log(p.clutter_density)
+                - math.log(2 * math.pi * p.bearing_std_rad)
+                - 0.5 * (d2 + np.log(S) + nb2)
+            )
             for i, j in zip(rows, cols):
                 if gated[i, j]:
                     t, m = self._tracks[i], meas[j]
@@ -383,9 +429,13 @@ class WaveTracker:
                     t.bearing, t.size_class, t.occlusion_area = m.bearing, m.size_class, m.occlusion_area
                     t.add_height(m.crest_height)
                     c_std2 = t.kf.P[1, 1]
-                    if (not t.confirmed and t.score >= p.confirm_llr and t.hits >= p.confirm_hits
-                            and c_std2 <= p.confirm_speed_std ** 2
-                            and c_std2 <= (p.confirm_speed_rel * max(abs(t.kf.x[1, 0]), p.confirm_speed_floor)) ** 2):
+                    if (
+                        not t.confirmed
+                        and t.score >= p.confirm_llr
+                        and t.hits >= p.confirm_hits
+                        and c_std2 <= p.confirm_speed_std**2
+                        and c_std2 <= (p.confirm_speed_rel * max(abs(t.kf.x[1, 0]), p.confirm_speed_floor)) ** 2
+                    ):
                         t.confirmed = True
                     assigned_t.add(i)
                     assigned_m.add(j)
@@ -419,18 +469,19 @@ class WaveTracker:
         dropped frame); ``predicted`` is True in the result."""
         stamp_s = _checked_stamp(stamp_s)
         if self._last is None:
-            raise ValueError("predict: no frame tracked yet")
+            raise ValueError('predict: no frame tracked yet')
         dt = stamp_s - self._last
         if dt < 0:
-            raise ValueError(f"predict: stamp_s {stamp_s} is before the latest frame ({self._last})")
+            raise ValueError(f'predict: stamp_s {stamp_s} is before the latest frame ({self._last})')
         snap = self._make_snapshot(stamp_s, dt)
         snap.predicted = True
         return snap
 
     def _make_snapshot(self, stamp_s: float, dt: float = 0.0) -> TrackSnapshot:
         """Snapshot of the tracks, predicted dt s past their last update (0: as they are)."""
-        snap = TrackSnapshot(stamp_s=stamp_s, reference=REFERENCES[self.params.reference],
-                             dropped_frames=self.dropped_frames)
+        snap = TrackSnapshot(
+            stamp_s=stamp_s, reference=REFERENCES[self.params.reference], dropped_frames=self.dropped_frames
+        )
         if dt > 0:
             F, Q = _transition(dt, self.params.accel_psd)
         best = None
@@ -445,12 +496,24 @@ class WaveTracker:
                 tti_std = float(math.sqrt(max(J @ P @ J, 0.0)))
             else:
                 tti, tti_std = _INF, _INF
-            st = TrackState(id=t.id, confirmed=t.confirmed, range=r, range_std=float(math.sqrt(P[0, 0])),
-                            closing_speed=c, closing_speed_std=float(math.sqrt(P[1, 1])),
-                            time_to_impact=tti, time_to_impact_std=tti_std, bearing=float(t.bearing),
-                            size_class=int(t.size_class), occlusion_area=float(t.occlusion_area),
-                            height=t.height, first_seen=t.first_seen, age=stamp_s - t.first_seen, hits=t.hits,
-                            misses=t.misses)
+            st = TrackState(
+                id=t.id,
+                confirmed=t.confirmed,
+                range=r,
+                range_std=float(math.sqrt(P[0, 0])),
+                closing_speed=c,
+                closing_speed_std=float(math.sqrt(P[1, 1])),
+                time_to_impact=tti,
+                time_to_impact_std=tti_std,
+                bearing=float(t.bearing),
+                size_class=int(t.size_class),
+                occlusion_area=float(t.occlusion_area),
+                height=t.height,
+                first_seen=t.first_seen,
+                age=stamp_s - t.first_seen,
+                hits=t.hits,
+                misses=t.misses,
+            )
             snap.tracks.append(st)
             # a crest at or behind the bow (r <= 0, coasting on misses) has arrived: not the next impact
             if t.confirmed and c > 0 and r > 0 and (best is None or tti < best.time_to_impact):
@@ -484,10 +547,13 @@ class PredictionSchedule:
     interval.  min_rate_hz 0 turns predictions off."""
 
     def __init__(self, min_rate_hz: float, max_prediction_s: float, history: int = 8):
-        if not (math.isfinite(min_rate_hz) and min_rate_hz >= 0 and math.isfinite(max_prediction_s)
-                and max_prediction_s > 0):
-            raise ValueError(f"prediction schedule: need min_rate_hz >= 0 and max_prediction_s > 0, got "
-                             f"{min_rate_hz}, {max_prediction_s}")
+        if not (
+            math.isfinite(min_rate_hz) and min_rate_hz >= 0 and math.isfinite(max_prediction_s) and max_prediction_s > 0
+        ):
+            raise ValueError(
+                f'prediction schedule: need min_rate_hz >= 0 and max_prediction_s > 0, got '
+                f'{min_rate_hz}, {max_prediction_s}'
+            )
         self.period_ns = round(1e9 / min_rate_hz) if min_rate_hz > 0 else 0
         self.max_prediction_ns = round(max_prediction_s * 1e9)
         self._intervals: deque[int] = deque(maxlen=history)
@@ -522,5 +588,3 @@ class PredictionSchedule:
             return None  # the next frame is due before this stamp: wait for it
         self._periods += 1
         return stamp + offset
-
-

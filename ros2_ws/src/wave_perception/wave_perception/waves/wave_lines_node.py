@@ -11,6 +11,7 @@ capture time (clock offset and camera mounting from the camera-IMU calibration p
 ``auto`` (default) the horizon when there is a fresh valid one, else the IMU, else the nominal
 camera attitude, saying so once per change.
 """
+
 from __future__ import annotations
 
 import math
@@ -44,13 +45,15 @@ PARAM_DESCRIPTIONS = {
     'direction_filter': 'reject lines far from the tracked dominant crest direction (seed 001)',
     'disparity_min_samples': 'valid disparity samples below a line needed for a disparity range',
     'ridge_prominence_m': 'm, disparity source: also mark crest ridges that hide no water, elevation maxima '
-                          'standing this far above the troughs on both sides along a column (0 = off)',
+    'standing this far above the troughs on both sides along a column (0 = off)',
 }
 #: frames kept waiting for their horizon at most (then the oldest goes on without)
 MAX_WAITING_FRAMES = 30
-REFERENCES = {'none': TrackedWaveArray.REFERENCE_NONE, 'horizon': TrackedWaveArray.REFERENCE_HORIZON,
-              'imu': TrackedWaveArray.REFERENCE_IMU}
-
+REFERENCES = {
+    'none': TrackedWaveArray.REFERENCE_NONE,
+    'horizon': TrackedWaveArray.REFERENCE_HORIZON,
+    'imu': TrackedWaveArray.REFERENCE_IMU,
+}
 
 
 class WaveLinesNode(Node):
@@ -67,26 +70,41 @@ class WaveLinesNode(Node):
 
         self.camera_height = d('camera_height', 0.5, 'm, optical centre of the left camera above mean water')
         self.nominal_roll = math.radians(d('nominal_roll_deg', 0.0, 'deg, camera roll on a calm sea'))
-        self.nominal_pitch = math.radians(d('nominal_pitch_deg', -8.0,
-                                            'deg, camera pitch on a calm sea (positive = looking up)'))
-        backlog = input_queue_depth(self) + MAX_WAITING_FRAMES   # frames that can wait behind a replay's backlog
+        self.nominal_pitch = math.radians(
+            d('nominal_pitch_deg', -8.0, 'deg, camera pitch on a calm sea (positive = looking up)')
+        )
+        backlog = input_queue_depth(self) + MAX_WAITING_FRAMES  # frames that can wait behind a replay's backlog
         self.motion = MotionReference(
             d('reference', 'auto', "'auto', 'horizon', 'imu' or 'none': how boat motion is removed"),
             d('horizon_max_age', 0.15, 's, a horizon older than this (vs the frame) is stale'),
             d('camera_imu_roll_offset', 0.0, 'rad, camera body roll in the IMU body'),
-            d('camera_imu_pitch_offset', math.radians(8.0),
-              'rad, camera body pitch in the IMU body (positive = camera looks down)'),
+            d(
+                'camera_imu_pitch_offset',
+                math.radians(8.0),
+                'rad, camera body pitch in the IMU body (positive = camera looks down)',
+            ),
             int(d('camera_imu_time_offset', 0.0, 's, IMU clock minus camera clock') * 1e9),
             # as many horizons as frames can wait behind a backlog, IMU samples for ten times that
-            horizons=backlog, imu_samples=10 * backlog)
+            horizons=backlog,
+            imu_samples=10 * backlog,
+        )
         # frames whose horizon has not come yet: (disparity, confidence)
         self.waiting = HorizonWait(
             self.motion,
-            d('horizon_wait', 0.2, 's (wall clock), longest a frame waits for its horizon before it falls back '
-                                   'to the IMU; a bag replay sets more'),
+            d(
+                'horizon_wait',
+                0.2,
+                's (wall clock), longest a frame waits for its horizon before it falls back '
+                'to the IMU; a bag replay sets more',
+            ),
             MAX_WAITING_FRAMES,
-            d('expect_horizon', False, 'wait for the first horizon even before a horizon publisher is discovered '
-                                       '(a replay of a graph with a horizon node); dropped after one wait times out'))
+            d(
+                'expect_horizon',
+                False,
+                'wait for the first horizon even before a horizon publisher is discovered '
+                '(a replay of a graph with a horizon node); dropped after one wait times out',
+            ),
+        )
         self.detector = WaveLineDetector(self.params)
         # compile (or load) the numba kernels now, not on the first frame: ~15 s uncached
         warm_s = warm_up(self.params)
@@ -105,11 +123,13 @@ class WaveLinesNode(Node):
         self.last_stamp = -1
         self._said_reference: str | None = None
         reliable = stage_qos(self, 10)
-        self.create_subscription(DisparityImage, 'stereo/disparity',
-                                 lambda m: self._pair('left', stamp_ns(m.header.stamp), m), reliable)
+        self.create_subscription(
+            DisparityImage, 'stereo/disparity', lambda m: self._pair('left', stamp_ns(m.header.stamp), m), reliable
+        )
         if self.params.source != 'rgb':
-            self.create_subscription(Image, 'stereo/confidence',
-                                     lambda m: self._pair('right', stamp_ns(m.header.stamp), m), reliable)
+            self.create_subscription(
+                Image, 'stereo/confidence', lambda m: self._pair('right', stamp_ns(m.header.stamp), m), reliable
+            )
         else:
             self.create_subscription(Image, 'stereo/left/image_raw', lambda m: self.images.append(m), sensor)
         self.create_subscription(HorizonLine, 'horizon', self._on_horizon, reliable)
@@ -143,8 +163,9 @@ class WaveLinesNode(Node):
         had_first = self.waiting.expect_first
         ready = self.waiting.release(time.monotonic(), self.count_publishers('horizon') > 0)
         if had_first and self.waiting.gave_up_first:
-            self.get_logger().warning(f'no horizon within {self.waiting.wait_s:g} s of a frame: '
-                                      'no longer waiting for the first one')
+            self.get_logger().warning(
+                f'no horizon within {self.waiting.wait_s:g} s of a frame: no longer waiting for the first one'
+            )
         for disparity, confidence in ready:
             self._process(disparity, confidence)
 
@@ -171,8 +192,9 @@ class WaveLinesNode(Node):
         if right is not None:
             axis = 'v' if StereoGeometry.from_projections(left.p, right.p).vertical else 'u'
         fx, fy, cx, cy = left.p[0], left.p[5], left.p[2], left.p[6]
-        return CameraModel(fx, fy, cx, cy, float(disparity.t), self.camera_height, self.nominal_roll,
-                           self.nominal_pitch, axis)
+        return CameraModel(
+            fx, fy, cx, cy, float(disparity.t), self.camera_height, self.nominal_roll, self.nominal_pitch, axis
+        )
 
     def _process(self, disparity: DisparityImage, confidence: Image | None) -> None:
         topic = 'stereo/disparity'
@@ -187,10 +209,12 @@ class WaveLinesNode(Node):
             conf = image_to_array(confidence) if confidence is not None else None
             used, horizon = self.motion.select(stamp, camera)
             if used != self._said_reference:
-                text = {'horizon': 'using the detected horizon as the motion reference',
-                        'imu': 'no fresh horizon: using the IMU attitude as the motion reference',
-                        'none': 'no horizon and no IMU: lines above the horizon are not removed and '
-                                'ranges use the nominal camera attitude'}[used]
+                text = {
+                    'horizon': 'using the detected horizon as the motion reference',
+                    'imu': 'no fresh horizon: using the IMU attitude as the motion reference',
+                    'none': 'no horizon and no IMU: lines above the horizon are not removed and '
+                    'ranges use the nominal camera attitude',
+                }[used]
                 self.get_logger().info(text) if used == 'horizon' else self.get_logger().warning(text)
                 self._said_reference = used
             if self.params.source == 'disparity':
@@ -204,21 +228,40 @@ class WaveLinesNode(Node):
                 if not match:
                     raise ValueError('no left image with the disparity stamp')
                 image, mask = to_gray(image_to_array(match[0]), match[0].encoding), None
-            result = self.detector.detect(image, mask, camera=camera, horizon=horizon,
-                                          stamp_s=stamp / 1e9, disparity=disp)
+            result = self.detector.detect(
+                image, mask, camera=camera, horizon=horizon, stamp_s=stamp / 1e9, disparity=disp
+            )
         except ValueError as exc:
             self.drops.drop(topic, str(exc))
             return
         self.last_stamp = stamp
-        out = WaveLineArray(header=disparity.header, source=int(result.source),
-                            dominant_theta=float(result.dominant_theta), horizon_used=bool(result.horizon_used),
-                            reference=REFERENCES[used], camera_height=float(result.camera_height))
-        out.lines = [WaveLine(u1=float(ln.u1), v1=float(ln.v1), u2=float(ln.u2), v2=float(ln.v2),
-                              rho=float(ln.rho), theta=float(ln.theta), range=float(ln.range),
-                              range_std=float(ln.range_std), bearing=float(ln.bearing),
-                              range_source=int(ln.range_source), occlusion_area=float(ln.occlusion_area),
-                              size_class=int(ln.size_class), score=float(ln.score),
-                              crest_height=float(ln.crest_height)) for ln in result.lines]
+        out = WaveLineArray(
+            header=disparity.header,
+            source=int(result.source),
+            dominant_theta=float(result.dominant_theta),
+            horizon_used=bool(result.horizon_used),
+            reference=REFERENCES[used],
+            camera_height=float(result.camera_height),
+        )
+        out.lines = [
+            WaveLine(
+                u1=float(ln.u1),
+                v1=float(ln.v1),
+                u2=float(ln.u2),
+                v2=float(ln.v2),
+                rho=float(ln.rho),
+                theta=float(ln.theta),
+                range=float(ln.range),
+                range_std=float(ln.range_std),
+                bearing=float(ln.bearing),
+                range_source=int(ln.range_source),
+                occlusion_area=float(ln.occlusion_area),
+                size_class=int(ln.size_class),
+                score=float(ln.score),
+                crest_height=float(ln.crest_height),
+            )
+            for ln in result.lines
+        ]
         self.pub.publish(out)
 
 

@@ -17,6 +17,7 @@ look at the newest message with ``predicted`` false. Time is the node's clock (`
 follows ``/clock``). ``./wave run``'s lossless replays turn predictions off (their outputs stay
 one message per frame).
 """
+
 from __future__ import annotations
 
 import math
@@ -30,8 +31,13 @@ from wave_stereo_msgs.msg import TrackedWave, TrackedWaveArray, WaveLineArray
 from wave_perception.ros.messages import stamp_ns, time_from_ns
 from wave_perception.ros.node import InputDrops, declare_parameters_from, run_node
 from wave_perception.ros.qos import stage_qos
-from wave_perception.waves.tracker import (PredictionSchedule, TrackerParams, TrackSnapshot, WaveTracker,
-                                          measurements_from_lines)
+from wave_perception.waves.tracker import (
+    PredictionSchedule,
+    TrackerParams,
+    TrackSnapshot,
+    WaveTracker,
+    measurements_from_lines,
+)
 
 PARAM_DESCRIPTIONS = {
     'reference': "label only: the lines' own reference field is what is published",
@@ -47,11 +53,19 @@ class WaveTrackerNode(Node):
         self.params = TrackerParams(**values)
         self.params.validate()
         self.tracker = WaveTracker(self.params)
-        rate = self.declare_parameter('min_publish_rate_hz', 10.0, ParameterDescriptor(
-            description='Hz, between the frames of a slower camera the tracks are predicted at this '
-                        'rate (predicted: true); 0 = only on frames')).value
-        max_prediction = self.declare_parameter('max_prediction_s', 0.5, ParameterDescriptor(
-            description='s, no prediction stamped later than this after the last frame')).value
+        rate = self.declare_parameter(
+            'min_publish_rate_hz',
+            10.0,
+            ParameterDescriptor(
+                description='Hz, between the frames of a slower camera the tracks are predicted at this '
+                'rate (predicted: true); 0 = only on frames'
+            ),
+        ).value
+        max_prediction = self.declare_parameter(
+            'max_prediction_s',
+            0.5,
+            ParameterDescriptor(description='s, no prediction stamped later than this after the last frame'),
+        ).value
         self.schedule = PredictionSchedule(float(rate), float(max_prediction))
         self.reference = 0  # of the latest line array: predictions carry it on
         self.drops = InputDrops(self)
@@ -81,19 +95,37 @@ class WaveTrackerNode(Node):
             self._publish(self.tracker.predict(stamp * 1e-9), time_from_ns(stamp))
 
     def _publish(self, snap: TrackSnapshot, stamp) -> None:
-        out = TrackedWaveArray(header=Header(stamp=stamp, frame_id='base_link'), predicted=bool(snap.predicted),
-                               reference=self.reference, has_next_impact=bool(snap.has_next_impact),
-                               next_impact_id=int(snap.next_impact_id),
-                               next_time_to_impact=float(snap.next_time_to_impact),
-                               next_time_to_impact_std=float(snap.next_time_to_impact_std))
-        out.tracks = [TrackedWave(
-            id=int(t.id), confirmed=bool(t.confirmed), range=float(t.range), range_std=float(t.range_std),
-            closing_speed=float(t.closing_speed), closing_speed_std=float(t.closing_speed_std),
-            time_to_impact=float(t.time_to_impact), time_to_impact_std=float(t.time_to_impact_std),
-            bearing=float(t.bearing), size_class=int(t.size_class), occlusion_area=float(t.occlusion_area),
-            height=float(t.height), first_seen=time_from_ns(round(t.first_seen * 1e9)), age=float(t.age),
-            hits=int(t.hits), misses=int(t.misses))
-            for t in snap.tracks if math.isfinite(t.range)]
+        out = TrackedWaveArray(
+            header=Header(stamp=stamp, frame_id='base_link'),
+            predicted=bool(snap.predicted),
+            reference=self.reference,
+            has_next_impact=bool(snap.has_next_impact),
+            next_impact_id=int(snap.next_impact_id),
+            next_time_to_impact=float(snap.next_time_to_impact),
+            next_time_to_impact_std=float(snap.next_time_to_impact_std),
+        )
+        out.tracks = [
+            TrackedWave(
+                id=int(t.id),
+                confirmed=bool(t.confirmed),
+                range=float(t.range),
+                range_std=float(t.range_std),
+                closing_speed=float(t.closing_speed),
+                closing_speed_std=float(t.closing_speed_std),
+                time_to_impact=float(t.time_to_impact),
+                time_to_impact_std=float(t.time_to_impact_std),
+                bearing=float(t.bearing),
+                size_class=int(t.size_class),
+                occlusion_area=float(t.occlusion_area),
+                height=float(t.height),
+                first_seen=time_from_ns(round(t.first_seen * 1e9)),
+                age=float(t.age),
+                hits=int(t.hits),
+                misses=int(t.misses),
+            )
+            for t in snap.tracks
+            if math.isfinite(t.range)
+        ]
         self.pub.publish(out)
 
 
@@ -103,4 +135,3 @@ def main(args: list[str] | None = None) -> int:
 
 if __name__ == '__main__':
     sys.exit(main())
-

@@ -95,7 +95,8 @@ def test_every_module_is_an_adapter_by_name_or_a_checked_algorithm():
     assert not unclassified, (
         f'list these in .importlinter (algorithms-without-ros) or name them as adapters: {unclassified}'
     )
-    adapters_listed = sorted(c for c in checked if _is_adapter(c))
+    # a node or a command line is not an algorithm (a pure module may live in an adapter package)
+    adapters_listed = sorted(c for c in checked if _is_adapter(c.rsplit('.', 1)[-1]))
     assert not adapters_listed, adapters_listed
 
 

@@ -8,9 +8,7 @@ import subprocess
 import time
 
 import websocket
-
 from wavetest import ROOT
-
 
 #: channels whose messages must reach the client
 WANTED = ('/stereo/left/image_raw', '/stereo/disparity', '/horizon', '/imu/data', '/foxglove/overlay')

@@ -12,10 +12,10 @@ from pathlib import Path
 import cv2
 import pytest
 from rclpy.serialization import deserialize_message
-from wave_stereo_msgs.msg import HorizonLine
+from wavetest import ROOT
 
 from wave_perception.bag.bagio import open_bag
-from wavetest import ROOT
+from wave_stereo_msgs.msg import HorizonLine
 
 PNG_SIGNATURE = b'\x89PNG\r\n\x1a\n'
 

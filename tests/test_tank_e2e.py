@@ -6,10 +6,10 @@ import json
 
 import numpy as np
 from rclpy.serialization import deserialize_message
-from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
+from wavetest import ROOT, wave
 
 from wave_perception.bag.bagio import open_bag
-from wavetest import ROOT, wave
+from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
 
 KEYS = (
     'n_waves',
@@ -51,7 +51,7 @@ def test_tank_run_gauges_every_marker_against_truth(tmp_path):
     # every frame after the still-water calibration is published, one MarkerArray of nine markers
     assert len(measured) >= 0.9 * (len(truth) - 30), (len(measured), len(truth))
     errors = {f'M{i}': [] for i in range(1, 10)}
-    lost = {name: 0 for name in errors}
+    lost = dict.fromkeys(errors, 0)
     truth_stamps = np.array(sorted(truth))
     for stamp, msg in measured.items():
         assert [m.name for m in msg.markers] == list(errors)

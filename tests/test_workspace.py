@@ -9,15 +9,15 @@ import time
 from pathlib import Path
 
 import pytest
+from helpers.samples import as_dict, close, sample_messages
 from mcap_ros2.reader import read_ros2_messages
 from rclpy.serialization import deserialize_message
 from std_msgs.msg import Header
-from wave_stereo_msgs.msg import WaveLineArray
-
-from helpers.samples import as_dict, close, sample_messages
 from wavetest import ROOT, assert_one_line_error, start_helper, wave
+
 from wave_perception.bag.bagio import BagWriter, bag_topics, open_bag, reliable_qos, sensor_data_qos
 from wave_perception.ros.messages import import_message_type
+from wave_stereo_msgs.msg import WaveLineArray
 
 
 def test_second_setup_reuses_environment_and_build():

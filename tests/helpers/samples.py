@@ -5,6 +5,7 @@ import math
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import Point
 from std_msgs.msg import Header
+
 from wave_stereo_msgs.msg import (
     HorizonLine,
     MarkerArray,

@@ -16,13 +16,13 @@ from pathlib import Path
 import numpy as np
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import CameraInfo, Image, Imu
-from wave_stereo_msgs.msg import HorizonLine
 
 from horizon_imu.camera_imu import align
 from horizon_imu.horizon import HorizonDetector, HorizonParams
 from wave_perception.bag.bagio import bag_topics, open_bag
 from wave_perception.ros.images import image_to_array, to_gray
 from wave_perception.ros.messages import stamp_ns
+from wave_stereo_msgs.msg import HorizonLine
 
 
 def read_recording(

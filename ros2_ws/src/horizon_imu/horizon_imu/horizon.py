@@ -23,9 +23,10 @@ and the first edge from the top is then a cloud or a wave.  The default ``method
    refinement is the horizon.  With ``polarity="auto"`` both signs are searched; of two lines
    the topmost wins, unless the two are within 3 ``background_sigma_px`` + ``refine_radius_px``
    and the upper one's raw step is smaller than its background-removed one: that is the ringing of
-   the lower one's step in the background-removed gradient.  Refinement: in every strip the strongest sub-pixel gradient peak
-   within ``refine_radius_px`` of the line, then an iteratively trimmed least-squares fit (the
-   seed's line-consistency filter), at least ``min_support_frac`` of the strips must agree.
+   the lower one's step in the background-removed gradient.  Refinement: in every strip the
+   strongest sub-pixel gradient peak within ``refine_radius_px`` of the line, then an iteratively
+   trimmed least-squares fit (the seed's line-consistency filter), at least ``min_support_frac``
+   of the strips must agree.
    While tracking, only lines near the previous one are searched (ROI); when nothing is found
    there, the full frame is searched again in the same call (re-acquisition).
 3. Optional temporal filter (seed stage iii): ``n_points`` points on the line each have a 1-D

@@ -133,7 +133,8 @@ def evaluate(
 
     Returns median_position_px, p90_position_px, median_angle_deg, p90_angle_deg,
     within_2px_05deg (share of frames with both errors within 2 px and 0.5 deg), fps (detection
-    only, images preloaded, single process, fastest of ``timing_repeats`` passes), n_frames, n_invalid, and per-frame ``frames``.
+    only, images preloaded, single process, fastest of ``timing_repeats`` passes), n_frames,
+    n_invalid, and per-frame ``frames``.
     """
     frames, truth = load_frames(images_dir, gt_path)
     det = HorizonDetector(params)

@@ -16,12 +16,12 @@ import time
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
-from wave_stereo_msgs.msg import HorizonLine
 
 from horizon_imu.horizon import HorizonDetector, HorizonParams
 from wave_perception.ros.images import image_to_array, to_gray
 from wave_perception.ros.node import AwaitingInfo, InputDrops, declare_parameters_from, run_node
 from wave_perception.ros.qos import sensor_input_qos, stage_qos
+from wave_stereo_msgs.msg import HorizonLine
 
 #: fields of HorizonParams that come from CameraInfo, not from parameters
 _INTRINSICS = ('fx', 'fy', 'cx', 'cy')

@@ -29,11 +29,11 @@ from __future__ import annotations
 
 import math
 import os
-import socket
 import time
 from collections import deque
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Callable, Deque, Iterable, Optional, Sequence
+from typing import Any
 
 from pymavlink import mavutil
 
@@ -181,9 +181,9 @@ class RawImuSample:
 
     source: str  # MAVLink message name it came from
     recv_ns: int  # local receive time (or log time) [ns]
-    gyro_flu: Optional[Vec3]  # rad/s, None if the message had no valid gyro
-    accel_flu: Optional[Vec3]  # m/s^2 (specific force, +z up at rest), None if unknown
-    mag_flu: Optional[Vec3]  # T, None if absent
+    gyro_flu: Vec3 | None  # rad/s, None if the message had no valid gyro
+    accel_flu: Vec3 | None  # m/s^2 (specific force, +z up at rest), None if unknown
+    mag_flu: Vec3 | None  # T, None if absent
 
 
 def _finite(values: Iterable[float]) -> bool:
@@ -198,7 +198,7 @@ def scaled_imu_to_si(msg: Any, recv_ns: int = 0) -> RawImuSample:
     return RawImuSample(msg.get_type(), int(recv_ns), frd_to_flu(gyr), frd_to_flu(acc), frd_to_flu(mag))
 
 
-def raw_imu_to_si(msg: Any, autopilot: Optional[int], recv_ns: int = 0) -> RawImuSample:
+def raw_imu_to_si(msg: Any, autopilot: int | None, recv_ns: int = 0) -> RawImuSample:
     """RAW_IMU -> SI, FLU. Only ArduPilot fills it with mG / mrad/s / mgauss values.
 
     For other autopilots the accelerometer counts are unscaled; MAVROS then publishes
@@ -277,7 +277,7 @@ class ClockOffsetEstimator:
         reset_after: int = 5,
         timesync_timeout_ns: int = 10_000_000_000,
         receive_window_ns: int = 30_000_000_000,
-        max_system_time_skew_ns: Optional[int] = 1_000_000_000,
+        max_system_time_skew_ns: int | None = 1_000_000_000,
     ) -> None:
         if max_rtt_ns <= 0 or outlier_gate_ns <= 0 or min_samples < 1 or window < min_samples:
             raise ValueError('clock sync: max_rtt_ns, outlier_gate_ns > 0 and 1 <= min_samples <= window required')
@@ -295,14 +295,14 @@ class ClockOffsetEstimator:
     # -- state ---------------------------------------------------------------------
     def reset(self) -> None:
         """Forget everything (new link / vehicle reboot)."""
-        self._ts: Deque[tuple[int, int, int]] = deque(maxlen=self.window)  # (t_local, m, rtt)
-        self._ts_fit: Optional[tuple[int, float, int]] = None  # (a [ns], b, t_ref [ns])
-        self._ts_last_ns: Optional[int] = None
-        self._ts_pending: Deque[int] = deque(maxlen=64)
+        self._ts: deque[tuple[int, int, int]] = deque(maxlen=self.window)  # (t_local, m, rtt)
+        self._ts_fit: tuple[int, float, int] | None = None  # (a [ns], b, t_ref [ns])
+        self._ts_last_ns: int | None = None
+        self._ts_pending: deque[int] = deque(maxlen=64)
         self._ts_outliers: list[int] = []
-        self._sys_offsets: Deque[int] = deque(maxlen=9)
-        self._rx: Deque[tuple[int, int]] = deque()  # monotonic deque of (t_recv, m)
-        self._last_now_ns: Optional[int] = None
+        self._sys_offsets: deque[int] = deque(maxlen=9)
+        self._rx: deque[tuple[int, int]] = deque()  # monotonic deque of (t_recv, m)
+        self._last_now_ns: int | None = None
 
     # -- TIMESYNC --------------------------------------------------------------------
     def note_timesync_sent(self, ts1_ns: int) -> None:
@@ -404,7 +404,7 @@ class ClockOffsetEstimator:
         self.stats.receive_samples += 1
 
     # -- queries ----------------------------------------------------------------------
-    def _system_time_offset(self) -> Optional[int]:
+    def _system_time_offset(self) -> int | None:
         if not self._sys_offsets:
             return None
         s = sorted(self._sys_offsets)
@@ -431,7 +431,7 @@ class ClockOffsetEstimator:
             return 'receive_time'
         return 'none'
 
-    def offset_ns(self) -> Optional[int]:
+    def offset_ns(self) -> int | None:
         """Current local - vehicle-boot offset [ns] of the active source, None if 'none'."""
         src = self.source
         if src == 'timesync':
@@ -540,7 +540,7 @@ class MavlinkImuConverter:
         self.angular_velocity_cov = covariance_from_stdev(self.config.angular_velocity_stdev)
         self.linear_acceleration_cov = covariance_from_stdev(self.config.linear_acceleration_stdev)
         self.target_system = self.config.target_system
-        self.autopilot: Optional[int] = None
+        self.autopilot: int | None = None
         self.reset()
 
     def reset(self) -> None:
@@ -550,8 +550,8 @@ class MavlinkImuConverter:
         self.has_highres = False
         self.has_scaled = False
         self.has_raw = False
-        self.last_accel: Optional[RawImuSample] = None
-        self.last_boot_ms: Optional[int] = None
+        self.last_accel: RawImuSample | None = None
+        self.last_boot_ms: int | None = None
         self.clock.reset()
 
     # -- helpers ----------------------------------------------------------------------
@@ -603,7 +603,7 @@ class MavlinkImuConverter:
         )
 
     # -- main entry -------------------------------------------------------------------
-    def feed(self, msg: Any, recv_ns: int) -> Optional[ImuSample]:
+    def feed(self, msg: Any, recv_ns: int) -> ImuSample | None:
         """Process one message received at local time ``recv_ns`` [ns]."""
         mtype = msg.get_type()
         if mtype == 'BAD_DATA':
@@ -627,7 +627,7 @@ class MavlinkImuConverter:
             return None
         return handler(self, msg, int(recv_ns))
 
-    def _on_attitude(self, msg: Any, recv_ns: int) -> Optional[ImuSample]:
+    def _on_attitude(self, msg: Any, recv_ns: int) -> ImuSample | None:
         self.stats.attitude += 1
         if self.has_att_quat:
             self.stats.ignored_attitude_has_quat += 1
@@ -655,7 +655,7 @@ class MavlinkImuConverter:
             rpy,
         )
 
-    def _on_attitude_quaternion(self, msg: Any, recv_ns: int) -> Optional[ImuSample]:
+    def _on_attitude_quaternion(self, msg: Any, recv_ns: int) -> ImuSample | None:
         self.stats.attitude_quaternion += 1
         q = (msg.q1, msg.q2, msg.q3, msg.q4)  # MAVLink order: w, x, y, z
         rates = (msg.rollspeed, msg.pitchspeed, msg.yawspeed)
@@ -710,7 +710,7 @@ class MavlinkImuConverter:
     def _on_timesync(self, msg: Any, recv_ns: int) -> None:
         self.clock.observe_timesync(int(msg.tc1), int(msg.ts1), recv_ns)
 
-    _HANDLERS: dict[str, Callable[..., Optional[ImuSample]]] = {
+    _HANDLERS: dict[str, Callable[..., ImuSample | None]] = {
         'ATTITUDE': _on_attitude,
         'ATTITUDE_QUATERNION': _on_attitude_quaternion,
         'HIGHRES_IMU': _on_highres,
@@ -810,10 +810,10 @@ class MavlinkLink:
         self.source_component = int(source_component)
         self.clock_ns = clock_ns
         self.conn: Any = None
-        self.target: Optional[HeartbeatInfo] = None
+        self.target: HeartbeatInfo | None = None
         self.bad_data = 0
         self.eof = False
-        self._pending: Deque[Received] = deque()
+        self._pending: deque[Received] = deque()
 
     @property
     def is_replay(self) -> bool:
@@ -830,7 +830,7 @@ class MavlinkLink:
             kw['baud'] = self.spec.baud
         try:
             self.conn = mavutil.mavlink_connection(self.spec.device, **kw)
-        except (socket.error, OSError) as exc:
+        except OSError as exc:
             raise OSError(f'cannot open {self.spec.device}: {exc}') from exc
         except Exception as exc:  # pyserial raises SerialException (an OSError in new versions)
             raise OSError(f'cannot open {self.spec.device}: {exc}') from exc
@@ -844,7 +844,7 @@ class MavlinkLink:
                 pass
             self.conn = None
 
-    def _read_one(self, deadline: float) -> Optional[Received]:
+    def _read_one(self, deadline: float) -> Received | None:
         if self._pending:
             return self._pending.popleft()
         if self.conn is None:
@@ -869,7 +869,7 @@ class MavlinkLink:
                 recv_ns = self.clock_ns()
             return Received(msg, recv_ns)
 
-    def recv(self, timeout_s: float = 0.1) -> Optional[Received]:
+    def recv(self, timeout_s: float = 0.1) -> Received | None:
         """Next valid message, or None after ``timeout_s`` (or at end of a tlog).
         Corrupt frames (BAD_DATA) are skipped and counted in ``bad_data``."""
         return self._read_one(time.monotonic() + max(0.0, timeout_s))
@@ -935,7 +935,7 @@ class MavlinkLink:
                 self._pending.append(r)
         raise TimeoutError(f'no COMMAND_ACK for SET_MESSAGE_INTERVAL({message_id}) after {max(1, retries)} tries')
 
-    def _read_wire(self, deadline: float) -> Optional[Received]:
+    def _read_wire(self, deadline: float) -> Received | None:
         """Like _read_one but bypassing the buffer of held-back messages."""
         saved, self._pending = self._pending, deque()
         try:

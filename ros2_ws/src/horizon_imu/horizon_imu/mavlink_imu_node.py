@@ -16,7 +16,6 @@ from __future__ import annotations
 import sys
 import threading
 import time
-from typing import Optional
 
 import rclpy
 from geometry_msgs.msg import Vector3Stamped
@@ -212,7 +211,7 @@ class MavlinkImuNode(Node):
         self.dropped_out_of_order = 0
         self.dropped_stamp_backwards = 0
         self._last_stamp_ns = -1
-        self._stamp_shift_ns: Optional[int] = None
+        self._stamp_shift_ns: int | None = None
         self._stop = threading.Event()
         self._worker = threading.Thread(target=self._run, name='mavlink_reader', daemon=True)
         self._worker.start()
@@ -277,7 +276,7 @@ class MavlinkImuNode(Node):
             self._request_streams()
         last_rx = time.monotonic()
         next_sync = next_hb = 0.0
-        t_wall0: Optional[float] = None
+        t_wall0: float | None = None
         t_log0 = 0
         while not self._stop.is_set():
             now = time.monotonic()
@@ -381,7 +380,8 @@ class MavlinkImuNode(Node):
             # a sample stamped before one already out, consumers rely on increasing stamps
             self.dropped_stamp_backwards += 1
             self.get_logger().warn(
-                f'/imu/data: dropped a sample whose mapped stamp went back {(self._last_stamp_ns - stamp_ns) / 1e6:.1f} ms '
+                '/imu/data: dropped a sample whose mapped stamp went back '
+                f'{(self._last_stamp_ns - stamp_ns) / 1e6:.1f} ms '
                 f'after a clock-sync update ({self.dropped_stamp_backwards} so far)',
                 throttle_duration_sec=5.0,
             )
@@ -415,7 +415,7 @@ class MavlinkImuNode(Node):
 def main(argv: list[str] | None = None) -> int:
     """Entry point (Jazzy demo shape). Returns 0, or 2 on a bad parameter."""
     rclpy.init(args=argv)
-    node: Optional[MavlinkImuNode] = None
+    node: MavlinkImuNode | None = None
     try:
         node = MavlinkImuNode()
         rclpy.spin(node)

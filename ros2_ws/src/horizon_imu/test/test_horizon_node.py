@@ -2,16 +2,16 @@
 
 from __future__ import annotations
 
-import os
 import json
 import math
+import os
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pytest
-from rclpy.parameter import Parameter
 from builtin_interfaces.msg import Time
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo
 from std_msgs.msg import Header
 

@@ -16,9 +16,9 @@ from sensor_msgs.msg import Imu
 
 from horizon_imu.mavlink_imu import MavlinkLink
 from wave_perception.bag.bagio import open_bag
-from wave_perception.sim.sea import SeaScenario, SeaSimulation
 from wave_perception.sim.imu import ImuParams
 from wave_perception.sim.pixhawk import FakePixhawk
+from wave_perception.sim.sea import SeaScenario, SeaSimulation
 
 ROOT = Path(__file__).resolve().parents[5]
 

@@ -11,15 +11,15 @@ import pytest
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import CameraInfo, Image, Imu
-from wave_stereo_msgs.msg import HorizonLine, TruthWaveArray
 
 from horizon_imu.horizon import attitude_from_line
 from horizon_imu.mavlink_imu import MavlinkImuConverter, read_tlog
 from wave_perception.bag.bagio import bag_topics, open_bag
 from wave_perception.ros.images import image_to_array
-from wave_perception.sim.sea import SeaScenario, SeaSimulation
 from wave_perception.sim.imu import ImuParams
+from wave_perception.sim.sea import SeaScenario, SeaSimulation
 from wave_perception.sim.sea_bag import write_sea_bag
+from wave_stereo_msgs.msg import HorizonLine, TruthWaveArray
 
 SCENE = dict(hs=0.3, tp=3.0, width=320, height=180, duration=0.6, rate_hz=10.0, seed=3, camera_height=0.5)
 IMU = ImuParams(mount_roll_deg=1.5, mount_pitch_deg=-2.0, clock_offset_s=0.035, seed=9)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 from scipy.signal import hilbert, welch
 
-from wave_perception.sim.sea import SeaScenario, SeaSimulation
 from wave_perception.sim.boat import BoatModel, BoatParams
 from wave_perception.sim.camera import StereoRig, attitude_matrix, horizon_line, project
+from wave_perception.sim.sea import SeaScenario, SeaSimulation
 from wave_perception.sim.spectrum import (
     G,
     WaveComponents,

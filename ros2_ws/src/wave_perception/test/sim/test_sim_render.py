@@ -6,9 +6,9 @@ import cv2
 import numpy as np
 import pytest
 
-from wave_perception.sim.sea import SeaScenario, SeaSimulation
 from wave_perception.sim.camera import StereoRig, attitude_matrix, horizon_line, project
 from wave_perception.sim.render import RenderOptions, StereoRenderer
+from wave_perception.sim.sea import SeaScenario, SeaSimulation
 from wave_perception.sim.spectrum import WaveComponents
 from wave_perception.sim.surface import SeaSurface
 
@@ -148,7 +148,10 @@ def test_both_cameras_see_the_same_texture_and_sgbm_matches_it():
     d = np.nan_to_num(fr.truth_disparity)
     warped = cv2.remap(R.astype(np.float32), uu - d, vv, cv2.INTER_LINEAR)
     m = np.isfinite(fr.truth_disparity) & ~fr.truth_occlusion & ~fr.truth_out_of_frame
-    hp = lambda x: x.astype(np.float32) - cv2.GaussianBlur(x.astype(np.float32), (0, 0), 3)
+
+    def hp(x):
+        return x.astype(np.float32) - cv2.GaussianBlur(x.astype(np.float32), (0, 0), 3)
+
     assert np.corrcoef(hp(L)[m], hp(warped)[m])[0, 1] > 0.88
     sgbm = cv2.StereoSGBM_create(
         minDisparity=0,

@@ -81,7 +81,7 @@ def _poses(n: int, rng: np.random.Generator, board: cal.BoardSpec) -> list[tuple
     """Board poses in the left camera frame, centred between the cameras, tilted up to ~35 deg."""
     bw, bh = board.cols * board.square, board.rows * board.square
     out = []
-    for k in range(n):
+    for _ in range(n):
         ang = np.array([rng.uniform(-0.6, 0.6), rng.uniform(-0.6, 0.6), rng.uniform(-0.3, 0.3)])
         Rb = cv2.Rodrigues(ang)[0]
         z = rng.uniform(0.55, 0.8)

@@ -8,8 +8,8 @@ from builtin_interfaces.msg import Time
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
 
-from wave_perception.stereo.disparity_node import DisparityNode
 from wave_perception.ros.images import array_to_image, image_to_array
+from wave_perception.stereo.disparity_node import DisparityNode
 from wave_perception.stereo.matcher import rectified_camera_pair
 
 FX, B, W, H = 400.0, 0.12, 320, 180

@@ -12,7 +12,10 @@ from wave_perception.stereo.matcher import CameraModel, StereoMatcher, StereoPar
 SCENE = dict(width=320, height=180, camera_height=0.5, duration=0.2, seed=4, tp=3.0)
 
 
-def _match(frame, params=StereoParams(disparity_range=64)):
+MATCHER_PARAMS = StereoParams(disparity_range=64)
+
+
+def _match(frame, params=MATCHER_PARAMS):
     rig = frame.rig
     cams = [
         CameraModel.from_arrays(rig.K, np.zeros(5), np.eye(3), P, rig.width, rig.height)

@@ -9,10 +9,9 @@ import os
 import numpy as np
 import pytest
 
-
-from wave_perception.tank.bench import seastate_benchmark
-from wave_perception.tank import seastate as ss  # noqa: E402
 from wave_perception.tank import cli as cli  # noqa: E402
+from wave_perception.tank import seastate as ss  # noqa: E402
+from wave_perception.tank.bench import seastate_benchmark
 
 SEA_DAT = os.path.join(os.environ['WAVE_SHARED'], 'data', 'sea_elevation', 'sea.dat')
 

@@ -10,10 +10,10 @@ import yaml
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import CameraInfo, Image
-from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
 
 from wave_perception.bag.bagio import open_bag
 from wave_perception.tank.tank_markers_node import TankMarkersNode
+from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
 
 BAG = Path(__file__).resolve().parents[5] / 'bags' / 'tank'
 

@@ -7,8 +7,8 @@ import math
 import pytest
 from scipy.spatial.transform import Rotation
 
-from wave_perception.waves.motion_reference import HorizonWait, MotionReference
 from wave_perception.geometry.sea_plane import CameraModel, attitude_from_horizon
+from wave_perception.waves.motion_reference import HorizonWait, MotionReference
 
 CAM = CameraModel(fx=440.0, fy=440.0, cx=319.5, cy=179.5, baseline=0.12, camera_height=0.5)
 MS = 1_000_000

@@ -12,8 +12,6 @@ import math
 import numpy as np
 import pytest
 
-
-from wave_perception.waves import lines as wl  # noqa: E402
 from wave_perception.geometry.sea_plane import (
     CameraModel,
     attitude_from_horizon,
@@ -22,6 +20,7 @@ from wave_perception.geometry.sea_plane import (
     range_from_disparity,
     sea_point,
 )
+from wave_perception.waves import lines as wl  # noqa: E402
 from wave_perception.waves.bench import lines_benchmark
 from wave_perception.waves.lines import WaveLineDetector, WaveLineParams
 
@@ -349,7 +348,7 @@ def test_confidence_and_grey_sources():
     conf += np.random.default_rng(0).normal(0, 0.02, conf.shape).astype(np.float32)
     res = WaveLineDetector(WaveLineParams(source='confidence')).detect(conf, camera=CAM, horizon=HORIZON, disparity=d)
     assert res.source == wl.SOURCE_CONFIDENCE
-    for rho, th, ur, area in truth:
+    for rho, th, ur, _area in truth:
         ln, off, dth = match(res.lines, rho, th, ur)
         assert off <= 3 and dth <= 5 and ln.occlusion_area > 0
     # grey image: bright crest faces over darker water (crest band 5 px high below each line)

@@ -11,10 +11,10 @@ from rclpy.parameter import Parameter
 from sensor_msgs.msg import CameraInfo, Imu
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
-from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray
 
 from wave_perception.ros.images import array_to_image
 from wave_perception.waves.wave_lines_node import WaveLinesNode
+from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray
 
 W, H, FX, B = 320, 180, 220.0, 0.12
 

@@ -11,10 +11,9 @@ import random
 import numpy as np
 import pytest
 
-
 from wave_perception.geometry.sea_plane import CameraModel, horizon_from_attitude, project_sea_point
-from wave_perception.waves.lines import DetectedLine, RANGE_FROM_HORIZON, SIZE_LARGE
 from wave_perception.waves.bench import tracker_benchmark
+from wave_perception.waves.lines import RANGE_FROM_HORIZON, SIZE_LARGE, DetectedLine
 from wave_perception.waves.tracker import (  # noqa: E402
     REFERENCE_HORIZON,
     TrackerParams,
@@ -99,7 +98,7 @@ def test_boat_pitch_alone_gives_no_closing_speed_with_horizon_reference():
     }
     trackers = {k: WaveTracker(p) for k, p in params.items()}
     ranges = {k: [] for k in params}
-    max_speed = {k: 0.0 for k in params}
+    max_speed = dict.fromkeys(params, 0.0)
     for k in range(80):
         t = 0.1 * k
         roll, pitch, _ = boat_motion(t)  # pitch and roll only
@@ -306,7 +305,7 @@ def test_prediction_between_frames_counts_down_and_leaves_the_tracker_unchanged(
     # as without the predictions
     ts, r_true, z, sig = approaching(r0=40.0, t_end=5.0, rate=4.0)
     with_pred, without = WaveTracker(SCRIPTED), WaveTracker(SCRIPTED)
-    for k, (t, zz, s) in enumerate(zip(ts, z, sig)):
+    for t, zz, s in zip(ts, z, sig):
         m = [WaveMeasurement(zz, s, 0.0)]
         snap, ref = with_pred.update(t, m), without.update(t, m)
         assert not snap.predicted

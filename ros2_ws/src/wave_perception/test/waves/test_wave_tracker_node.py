@@ -8,11 +8,11 @@ import numpy as np
 import pytest
 from rclpy.parameter import Parameter
 from std_msgs.msg import Header
-from wave_stereo_msgs.msg import WaveLine, WaveLineArray
 
 from wave_perception.ros.messages import stamp_ns, time_from_ns
 from wave_perception.waves.tracker import PredictionSchedule
 from wave_perception.waves.wave_tracker_node import WaveTrackerNode
+from wave_stereo_msgs.msg import WaveLine, WaveLineArray
 
 SPEED = 5.0  # m/s, closing speed of the scripted wave
 LATENCY_NS = 30_000_000  # capture -> line array at the tracker

@@ -11,10 +11,10 @@ from __future__ import annotations
 import sys
 import time
 
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
-from rcl_interfaces.msg import ParameterDescriptor
 from rosgraph_msgs.msg import Clock
 
 from wave_perception.bag.bagio import BagError, BagPlayback, bag_topics, open_bag
@@ -122,7 +122,7 @@ class BagPlayerNode(Node):
         self.wait_for_subscribers = p('wait_for_subscribers').value
         self.wait_topics = [t for t in p('wait_topics').value if t]
         self.drain_timeout = max(p('drain_timeout').value, 0.0)
-        self.published: dict[str, int] = {name: 0 for name in self.topics}
+        self.published: dict[str, int] = dict.fromkeys(self.topics, 0)
 
     def _publish_clock(self, bag_time_ns: int) -> None:
         if self.clock_pub is not None:

@@ -37,7 +37,6 @@ def _say(text: str) -> None:
 def _camera_imu(run_bag: Path, input_bag: Path) -> tuple[tuple[float, float, float], str]:
     """Camera-IMU alignment of this recording (mount roll, pitch rad, clock offset s) and a line."""
     from horizon_imu.camera_imu import align  # the demo is the one tool that spans both packages
-
     from wave_perception.operator.report import read_topics
 
     horizons = [h for h in read_topics(run_bag, ['/horizon'])['/horizon'] if h.valid]
@@ -92,8 +91,8 @@ def demo_main(argv: list[str]) -> int:
         _say(f'{name}: recorded {sum(runs[name].counts.values())} messages')
 
     from wave_perception.operator.report import sea_figures, tank_figures, write_html
-    from wave_perception.tank.seastate import analyse_series
     from wave_perception.tank.cli import print_tables, series_from_bag
+    from wave_perception.tank.seastate import analyse_series
 
     lines = []
     camera_imu, cal_line = _camera_imu(runs['sea'].output, bags['sea'][0])

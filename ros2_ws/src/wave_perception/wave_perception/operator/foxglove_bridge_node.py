@@ -22,15 +22,15 @@ from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
 from stereo_msgs.msg import DisparityImage
-from wave_stereo_msgs.msg import HorizonLine, WaveLineArray
 
-from wave_perception.bag.bagio import workspace_typestore
-from wave_perception.ros.images import array_to_image, image_to_array
 from wave_perception.bag.bag_recorder_node import ALWAYS_EXCLUDED
+from wave_perception.bag.bagio import workspace_typestore
+from wave_perception.operator.viz import colourise, draw_horizon, draw_lines, to_rgb
+from wave_perception.ros.images import array_to_image, image_to_array
 from wave_perception.ros.messages import import_message_type
 from wave_perception.ros.node import InputDrops, TopicDiscovery, run_node
 from wave_perception.ros.qos import subscription_qos_for
-from wave_perception.operator.viz import colourise, draw_horizon, draw_lines, to_rgb
+from wave_stereo_msgs.msg import HorizonLine, WaveLineArray
 
 IMAGE_SCHEMA = 'sensor_msgs/msg/Image'
 

@@ -31,13 +31,13 @@ from pathlib import Path
 from wave_perception.operator.runner import (
     NodeSpec,
     RunResult,
-    last_log_line,
-    restart_node,
-    yaml_list,
     foxglove_spec,
+    last_log_line,
     load_graph,
     print_counts,
+    restart_node,
     ros_args,
+    yaml_list,
 )
 from wave_perception.ros.launch import ManagedProcess, package_executable, stop_all
 from wave_perception.stereo.source import read_calibration

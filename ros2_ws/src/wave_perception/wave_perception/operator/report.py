@@ -13,8 +13,7 @@ import numpy as np
 from rclpy.serialization import deserialize_message
 
 from wave_perception.bag.bagio import bag_topics, open_bag
-from wave_perception.ros.messages import import_message_type
-from wave_perception.ros.messages import stamp_ns
+from wave_perception.ros.messages import import_message_type, stamp_ns
 
 
 def read_topics(bag: Path, topics: list[str]) -> dict[str, list]:
@@ -77,8 +76,8 @@ def sea_figures(run_bag: Path, input_bag: Path, out_dir: Path, camera_imu: tuple
     import matplotlib.pyplot as plt
 
     from wave_perception.geometry.attitude import camera_attitude_from_imu
-    from wave_perception.ros.images import image_to_array
     from wave_perception.operator.viz import colourise, draw_horizon, draw_lines
+    from wave_perception.ros.images import image_to_array
 
     s = SeaSummary()
     run = read_topics(

@@ -141,20 +141,30 @@ def field_comments(cls: type) -> dict[str, str]:
 
     Algorithm modules document each parameter (with its unit) right on its field; nodes
     declare those fields as ROS parameters with these texts as descriptions, so the two
-    never drift apart.
+    never drift apart. A field written over several lines (a formatter's wrap) takes the
+    first comment among its lines.
     """
+    import ast
     import inspect
-    import re
+    import io
+    import textwrap
+    import tokenize
 
     try:
-        source = inspect.getsource(cls)
+        source = textwrap.dedent(inspect.getsource(cls))
     except (OSError, TypeError):
         return {}
+    comments = {}
+    for tok in tokenize.generate_tokens(io.StringIO(source).readline):
+        if tok.type == tokenize.COMMENT:
+            comments.setdefault(tok.start[0], tok.string.lstrip('#').strip())
+    body = ast.parse(source).body[0].body
     out = {}
-    for line in source.splitlines():
-        m = re.match(r'\s+(\w+)\s*:[^#]*#\s*(.+)$', line)
-        if m:
-            out.setdefault(m.group(1), m.group(2).strip())
+    for stmt in body:
+        if isinstance(stmt, ast.AnnAssign) and isinstance(stmt.target, ast.Name):
+            text = next((comments[n] for n in range(stmt.lineno, stmt.end_lineno + 1) if n in comments), None)
+            if text:
+                out.setdefault(stmt.target.id, text)
     return out
 
 

@@ -29,7 +29,6 @@ from rosbags.interfaces import (
     QosTime,
 )
 
-
 _REL = {QosReliability.RELIABLE: ReliabilityPolicy.RELIABLE, QosReliability.BEST_EFFORT: ReliabilityPolicy.BEST_EFFORT}
 
 

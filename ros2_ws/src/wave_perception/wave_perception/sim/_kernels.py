@@ -24,7 +24,6 @@ from numba.extending import intrinsic
 
 from wave_perception.jit import njit_cached
 
-
 _jit = njit_cached
 
 

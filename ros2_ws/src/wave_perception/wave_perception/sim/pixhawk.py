@@ -17,7 +17,7 @@ import threading
 import time
 from dataclasses import dataclass, field
 
-from wave_perception.sim.imu import ImuParams, measure, mavlink_messages
+from wave_perception.sim.imu import ImuParams, mavlink_messages, measure
 
 MAV_CMD_SET_MESSAGE_INTERVAL = 511
 MSG_IDS = {'ATTITUDE': 30, 'HIGHRES_IMU': 105, 'SYSTEM_TIME': 2}
@@ -95,7 +95,7 @@ class FakePixhawk:
         """Stream until stop() or duration_s; returns what was sent."""
         mav = self.conn.mav
         start = self._start = time.monotonic()
-        due = {name: start for name in self.rates_hz}
+        due = dict.fromkeys(self.rates_hz, start)
         next_heartbeat = start
         boot_s = self.imu.boot_time_s
         while not self.stop_event.is_set():

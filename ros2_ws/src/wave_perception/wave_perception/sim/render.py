@@ -75,7 +75,6 @@ from wave_perception.sim import _kernels as _k
 from wave_perception.sim.camera import StereoRig, horizon_line, project
 from wave_perception.sim.surface import SeaSurface
 
-
 CREST_PIECE_TOL_PX = 1.0  # px, largest deviation of a ridge point from its crest piece's straight line
 CREST_MIN_PIECE_PX = 6.0  # px, shortest crest piece reported
 BACK_FACE_RISE_TOL_M = 0.001  # m, a rise of the surface behind a ridge that ends its back face

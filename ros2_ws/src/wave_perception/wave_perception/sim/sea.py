@@ -16,8 +16,8 @@ along +x (yaw 0). Boat, camera and image conventions: see camera.py and boat.py.
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 from dataclasses import dataclass, field
-from typing import Iterator
 
 import numpy as np
 

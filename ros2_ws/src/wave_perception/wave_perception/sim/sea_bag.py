@@ -28,13 +28,13 @@ from geometry_msgs.msg import Quaternion, Vector3, Vector3Stamped
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
-from wave_stereo_msgs.msg import HorizonLine, TruthCrest, TruthWave, TruthWaveArray
 
 from wave_perception.bag.bagio import BagWriter, reliable_qos, sensor_data_qos
 from wave_perception.ros.images import array_to_image, camera_info_msg
 from wave_perception.ros.messages import time_from_ns as stamp
-from wave_perception.sim.sea import SeaSimulation, SimFrame
 from wave_perception.sim.imu import ImuParams, measure, write_tlog
+from wave_perception.sim.sea import SeaSimulation, SimFrame
+from wave_stereo_msgs.msg import HorizonLine, TruthCrest, TruthWave, TruthWaveArray
 
 
 def camera_in_imu(rig, imu: ImuParams) -> tuple[float, float]:

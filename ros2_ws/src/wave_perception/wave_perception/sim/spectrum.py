@@ -229,7 +229,7 @@ class WaveComponents:
     @staticmethod
     def single(
         amplitude: float, wavelength: float, direction: float = 0.0, phase: float = 0.0, depth: float = math.inf
-    ) -> 'WaveComponents':
+    ) -> WaveComponents:
         """One regular wave of given amplitude (m), wavelength (m), direction (rad), phase (rad)."""
         _check_positive('wavelength', wavelength)
         k = 2 * math.pi / wavelength
@@ -241,7 +241,7 @@ class WaveComponents:
             np.array([float(phase)]),
         )
 
-    def concat(self, other: 'WaveComponents') -> 'WaveComponents':
+    def concat(self, other: WaveComponents) -> WaveComponents:
         """Both component sets together."""
         return WaveComponents(
             *(

@@ -9,8 +9,8 @@ the boat -- i.e. a local maximum of the wave-scale elevation along that line (et
 along the line by a Gaussian of ``smooth_length``, about a tenth of the peak wavelength, so that
 short waves riding on a crest do not split it: their maxima move at their own, slower phase
 speed and die within a fraction of a period) whose elevation (the unsmoothed maximum within
-``smooth_length`` of it) is at least ``threshold`` above the mean water level. It is followed through the simulated surface
-(space-time ridge of eta along the moving line) from frame to frame, as long as it stays a
+``smooth_length`` of it) is at least ``threshold`` above the mean water level. It is followed
+through the simulated surface (space-time ridge of eta along the moving line) from frame to frame, as long as it stays a
 local maximum above the mean level (it may weaken below the threshold on the way: linear
 crests run through their wave group and fade at its front); its *arrival time* is the first
 time the crest's position along the line reaches the bow (distance 0). A crest that
@@ -179,9 +179,9 @@ class TruthWave:
 
     id: stable ridge id; range: m, distance of the crest ahead of the bow along the heading
     (horizontal); crest_elevation: m above mean water (unsmoothed); height: m, crest minus the mean
-    of the troughs on either side along the centreline, both on the wave-scale (smoothed) profile; arrival_time: s (simulation time) when the
-    crest reaches the bow, NaN if it is lost first; time_to_impact: arrival_time - t (s);
-    closing_speed: m/s, rate at which range shrinks now (positive = approaching).
+    of the troughs on either side along the centreline, both on the wave-scale (smoothed) profile;
+    arrival_time: s (simulation time) when the crest reaches the bow, NaN if it is lost first;
+    time_to_impact: arrival_time - t (s); closing_speed: m/s, rate at which range shrinks now (positive = approaching).
     """
 
     id: int

@@ -51,12 +51,13 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, replace
-from typing import Iterator
 
 import numpy as np
 
-from wave_perception.sim.spectrum import jonswap, wavenumber as _wavenumber_w
+from wave_perception.sim.spectrum import jonswap
+from wave_perception.sim.spectrum import wavenumber as _wavenumber_w
 
 # Canon EOS 5D Mk III + EF 50 mm (seed Table 1): 36 mm sensor width read out at
 # 1920 px for movies -> fx = 50/36*1920 = 2666.7 px.  At D = 15 m this gives
@@ -232,7 +233,7 @@ class TankScenario:
         d = 0.5 * (min(self.row_distances_m) + max(self.row_distances_m))
         return math.atan2(self.camera_height_m, d)
 
-    def still(self) -> 'TankScenario':
+    def still(self) -> TankScenario:
         """The same rig with still water (Hs = 0): a still-water recording."""
         return replace(self, hs_m=0.0)
 

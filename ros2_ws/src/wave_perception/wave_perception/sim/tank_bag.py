@@ -21,13 +21,13 @@ import numpy as np
 from geometry_msgs.msg import Point, PointStamped
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Header
-from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
 
 from wave_perception.bag.bagio import BagWriter, compact_bag, reliable_qos, sensor_data_qos
-from wave_perception.stereo.calibration import CameraCalibration
 from wave_perception.ros.images import array_to_image, camera_info_msg
-from wave_perception.sim.tank import TankScenario, TankSimulation
 from wave_perception.ros.messages import time_from_ns as stamp
+from wave_perception.sim.tank import TankScenario, TankSimulation
+from wave_perception.stereo.calibration import CameraCalibration
+from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
 
 TANK_TOPICS = (
     ('/tank/left/image_raw', 'sensor_msgs/msg/Image'),

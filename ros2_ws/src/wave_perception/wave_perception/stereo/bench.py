@@ -186,8 +186,8 @@ def _stereo_case(width: int, height: int, disparities: int, downscale: int, n_fr
     from rclpy.parameter import Parameter
     from std_msgs.msg import Header
 
-    from wave_perception.stereo.disparity_node import DisparityNode
     from wave_perception.ros.images import array_to_image, camera_info_msg
+    from wave_perception.stereo.disparity_node import DisparityNode
 
     frames = _synthetic_frames(width, height, disparities, 4)
     fx = 0.8 * width

@@ -522,16 +522,10 @@ def rectify_pair(
         flags=cv2.CALIB_ZERO_DISPARITY,
         alpha=alpha,
     )
-    mk = lambda c, Rr, Pp, name: CameraCalibration(
-        c.width,
-        c.height,
-        c.K,
-        c.D,
-        Rr,
-        Pp,
-        c.distortion_model,  # noqa
-        name,
-    )
+
+    def mk(c: CameraCalibration, Rr: np.ndarray, Pp: np.ndarray, name: str) -> CameraCalibration:
+        return CameraCalibration(c.width, c.height, c.K, c.D, Rr, Pp, c.distortion_model, name)
+
     return mk(left, R1, P1, left.camera_name or 'left'), mk(right, R2, P2, right.camera_name or 'right')
 
 
@@ -567,7 +561,7 @@ class FeatureCalibrationResult:
     t: np.ndarray  # (3,) translation left -> right camera frame, m (|t| = the given baseline)
     left: CameraCalibration  # left camera with R1, P1 from stereoRectify(R, t)
     right: CameraCalibration  # right camera with R2, P2
-    matches_per_stage: 'OrderedDict[str, int]'  # matches remaining after each stage, in order
+    matches_per_stage: OrderedDict[str, int]  # matches remaining after each stage, in order
     median_abs_dy_px: float  # median |dy| of the inlier matches after rectification, px
     horizon_offset_before_px: float = math.nan  # sea-plane disparity on the horizon before the convergence fix, px
     horizon_offset_px: float = math.nan  # same after it (NaN: no horizon, no fix), px

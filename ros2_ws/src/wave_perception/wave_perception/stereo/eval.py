@@ -30,8 +30,8 @@ from stereo_msgs.msg import DisparityImage
 
 from wave_perception.bag.bagio import bag_topics, open_bag
 from wave_perception.ros.images import image_to_array
-from wave_perception.stereo.matcher import CameraModel, StereoMatcher, StereoParams
 from wave_perception.ros.messages import stamp_ns
+from wave_perception.stereo.matcher import CameraModel, StereoMatcher, StereoParams
 
 
 def roc_auc(score: np.ndarray, label: np.ndarray) -> float:

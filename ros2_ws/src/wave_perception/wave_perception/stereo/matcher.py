@@ -152,7 +152,7 @@ class StereoParams:
             bad(f'confidence_window must be odd and >= 3, got {w}')
 
     @classmethod
-    def from_mapping(cls, values: Mapping[str, object]) -> 'StereoParams':
+    def from_mapping(cls, values: Mapping[str, object]) -> StereoParams:
         """Build from ROS-style parameters: the field names above, plus stereo_image_proc's
         ``stereo_algorithm`` (0 = bm, 1 = sgbm) and ``full_dp`` (True = sgbm_mode 'hh',
         False keeps sgbm_mode). Unknown names raise ValueError."""
@@ -220,7 +220,7 @@ class CameraModel:
     height: int
 
     @staticmethod
-    def from_arrays(k, d, r, p, width: int, height: int) -> 'CameraModel':
+    def from_arrays(k, d, r, p, width: int, height: int) -> CameraModel:
         """Build from CameraInfo arrays (flat row-major lists or matrices); validates."""
         try:
             K = np.asarray(k, dtype=np.float64).reshape(3, 3)
@@ -299,7 +299,7 @@ class StereoGeometry:
     principal_offset: float
 
     @staticmethod
-    def from_projections(P1, P2) -> 'StereoGeometry':
+    def from_projections(P1, P2) -> StereoGeometry:
         P1 = np.asarray(P1, dtype=np.float64).reshape(3, 4)
         P2 = np.asarray(P2, dtype=np.float64).reshape(3, 4)
         if P2[0, 0] <= 0 or P2[1, 1] <= 0:

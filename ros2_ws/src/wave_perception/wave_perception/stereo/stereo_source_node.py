@@ -27,10 +27,10 @@ from rclpy.qos import qos_profile_sensor_data
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 
-from wave_perception.stereo.calibration import CameraCalibration
 from wave_perception.ros.images import array_to_image, camera_info_msg
 from wave_perception.ros.messages import time_from_ns
 from wave_perception.ros.node import InputDrops, declare_parameters_from, run_node
+from wave_perception.stereo.calibration import CameraCalibration
 from wave_perception.stereo.source import (
     EndOfInput,
     SourceParams,

@@ -24,8 +24,8 @@ from typing import TextIO
 
 import numpy as np
 
-from wave_perception.tank.seastate import SeaStateResult, analyse_series
 from wave_perception.ros.messages import stamp_ns
+from wave_perception.tank.seastate import SeaStateResult, analyse_series
 
 PROG = 'wave seastate'
 
@@ -238,11 +238,11 @@ def series_from_bag(bag: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
 
     Times in s from the first marker frame, elevations in m.
     """
-    from rclpy.serialization import deserialize_message
     from geometry_msgs.msg import PointStamped
-    from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
+    from rclpy.serialization import deserialize_message
 
     from wave_perception.bag.bagio import bag_topics, open_bag
+    from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
 
     reader = open_bag(bag)
     topics = bag_topics(reader)

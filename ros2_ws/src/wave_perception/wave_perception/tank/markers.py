@@ -140,7 +140,7 @@ class TrackerParams:
     occlusion_area_ratio: float = 0.92
 
     @classmethod
-    def small_images(cls) -> 'TrackerParams':
+    def small_images(cls) -> TrackerParams:
         """Settings for ~4 px markers (TankScenario(small=True)).
 
         A 3x3 (or 2x2) opening erodes such markers to a few pixels and biases
@@ -198,7 +198,7 @@ def _redness(rgb: np.ndarray, floor: float) -> np.ndarray:
 _K3 = np.ones((3, 3), np.uint8)
 
 
-def _clean_mask(raw: np.ndarray, params: 'TrackerParams') -> np.ndarray:
+def _clean_mask(raw: np.ndarray, params: TrackerParams) -> np.ndarray:
     """3x3 closing, then the seed's opening.
 
     The closing first fills the white specular spot on the sphere (no red

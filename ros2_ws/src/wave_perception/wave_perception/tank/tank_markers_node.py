@@ -19,7 +19,6 @@ from geometry_msgs.msg import Point
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
-from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
 
 from wave_perception.ros.images import image_to_array
 from wave_perception.ros.messages import stamp_ns, time_from_ns
@@ -33,6 +32,7 @@ from wave_perception.ros.node import (
 )
 from wave_perception.ros.qos import sensor_input_qos, stage_qos
 from wave_perception.tank.markers import HSVThresholds, MarkerTracker, TrackerParams
+from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
 
 
 def load_boxes(path: str) -> tuple[list[str], np.ndarray, np.ndarray]:

@@ -100,14 +100,14 @@ def _sea_bag_frames(bag: Path, n_frames: int):
 
     import yaml
     from sensor_msgs.msg import CameraInfo, Image
-    from wave_stereo_msgs.msg import HorizonLine
 
-    from wave_perception.ros.launch import package_share
+    from wave_perception.geometry.sea_plane import CameraModel
     from wave_perception.ros.images import image_to_array
+    from wave_perception.ros.launch import package_share
     from wave_perception.stereo.matcher import CameraModel as StereoCamera
     from wave_perception.stereo.matcher import StereoGeometry, StereoMatcher, StereoParams
-    from wave_perception.geometry.sea_plane import CameraModel
     from wave_perception.waves.eval import _detector_params, _read
+    from wave_stereo_msgs.msg import HorizonLine
 
     data = _read(
         str(bag),

@@ -87,9 +87,9 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field, fields
 from pathlib import Path
-from typing import Iterable, Sequence
 
 import numpy as np
 
@@ -728,13 +728,13 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool, cam
     """Score one graph output bag into the pool."""
     from sensor_msgs.msg import CameraInfo, Image
     from stereo_msgs.msg import DisparityImage
-    from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, TruthWaveArray, WaveLineArray
 
     from wave_perception.bag.bagio import bag_topics, open_bag
+    from wave_perception.geometry.sea_plane import CameraModel
     from wave_perception.ros.images import image_to_array, to_gray
     from wave_perception.stereo.matcher import StereoGeometry
-    from wave_perception.geometry.sea_plane import CameraModel
     from wave_perception.waves.lines import WaveLineDetector
+    from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, TruthWaveArray, WaveLineArray
 
     params = pool.params
     topics = bag_topics(open_bag(bag))
@@ -967,7 +967,7 @@ def _pooled_metrics(pool: _Pool) -> dict:
         'tti_abs_error_median_s': trk_sum['tti_abs_error_median_s'],
         'tti_abs_error_p90_s': trk_sum['tti_abs_error_p90_s'],
         'id_switches': trk_sum['id_switches'],
-        'by_input': {s: None for s in SOURCES},
+        'by_input': dict.fromkeys(SOURCES),
         'n_frames': line_sum['n_frames'],
         'n_truth_crests': line_sum['n_truth_crests'],
         'n_detections': line_sum['n_detections'],
@@ -1094,7 +1094,8 @@ def print_table(out: dict) -> None:
     )
     print(
         f'  wave height (track vs truth trough-to-crest): relative error median '
-        f'{_fmt(tr["track_height_rel_error_median"], ".2f")}, signed {_fmt(tr["track_height_rel_error_signed_median"], ".2f")} '
+        f'{_fmt(tr["track_height_rel_error_median"], ".2f")}, '
+        f'signed {_fmt(tr["track_height_rel_error_signed_median"], ".2f")} '
         f'(n {tr["n_track_height_samples"]})'
     )
     print(

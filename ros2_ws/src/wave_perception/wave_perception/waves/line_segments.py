@@ -241,7 +241,7 @@ def _merge(pts, rows, idxs, max_gap, min_length, merge_theta, merge_rho, merge_g
     """Greedy merge of collinear segments, longest first, repeated until nothing changes (a merge
     can bring a segment within reach of one examined earlier).  Gaps up to merge_gap px are
     bridged: crests are partly hidden by nearer ones."""
-    uids = [k for k in range(len(rows))]  # a segment's id: a refused pair stays refused
+    uids = [k for k in range(len(rows))]  # noqa: C416 (numba types a comprehension, not list(range))
     next_uid = len(rows)
     refused = {(-1, -1)}  # (kept id, candidate id) whose refit was refused; seeded to type the set
     rows, idxs, uids = _by_length(rows, idxs, uids)

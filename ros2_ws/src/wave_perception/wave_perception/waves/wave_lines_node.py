@@ -24,17 +24,17 @@ from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, Imu
 from stereo_msgs.msg import DisparityImage
-from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, WaveLine, WaveLineArray
 
 from wave_perception import jit
+from wave_perception.geometry.sea_plane import CameraModel
 from wave_perception.ros.images import image_to_array, to_gray
-from wave_perception.waves.motion_reference import HorizonWait, MotionReference
 from wave_perception.ros.messages import stamp_ns
 from wave_perception.ros.node import InputDrops, add_to_pair, declare_parameters_from, input_synchronizer, run_node
 from wave_perception.ros.qos import input_queue_depth, sensor_input_qos, stage_qos
 from wave_perception.stereo.matcher import StereoGeometry
-from wave_perception.geometry.sea_plane import CameraModel
 from wave_perception.waves.lines import WaveLineDetector, WaveLineParams, warm_up
+from wave_perception.waves.motion_reference import HorizonWait, MotionReference
+from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, WaveLine, WaveLineArray
 
 PARAM_DESCRIPTIONS = {
     'canny_high': 'upper Canny hysteresis threshold on 8-bit images',

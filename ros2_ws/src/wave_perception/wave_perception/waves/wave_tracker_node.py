@@ -26,7 +26,6 @@ import sys
 from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from std_msgs.msg import Header
-from wave_stereo_msgs.msg import TrackedWave, TrackedWaveArray, WaveLineArray
 
 from wave_perception.ros.messages import stamp_ns, time_from_ns
 from wave_perception.ros.node import InputDrops, declare_parameters_from, run_node
@@ -38,6 +37,7 @@ from wave_perception.waves.tracker import (
     WaveTracker,
     measurements_from_lines,
 )
+from wave_stereo_msgs.msg import TrackedWave, TrackedWaveArray, WaveLineArray
 
 PARAM_DESCRIPTIONS = {
     'reference': "label only: the lines' own reference field is what is published",

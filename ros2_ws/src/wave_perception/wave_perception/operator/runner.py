@@ -62,6 +62,7 @@ class NodeSpec:
     parameters: dict[str, object] = field(default_factory=dict)
     remappings: dict[str, str] = field(default_factory=dict)
     outputs: list[str] = field(default_factory=list)  # topics it publishes (for recording)
+    drain: bool = True  # a replay waits for this node to be idle before it stops (False: a viewer)
 
 
 def load_graph(path: Path | None = None) -> list[NodeSpec]:
@@ -110,6 +111,7 @@ def foxglove_spec(port: int, host: str = '0.0.0.0') -> NodeSpec:
         package='wave_perception',
         executable='foxglove_bridge',
         parameters={'port': int(port), 'host': host},
+        drain=False,
     )
 
 
@@ -254,7 +256,8 @@ def run_graph(
             time.sleep(0.05)
         player_code = player.poll() if loop_for_s is None else 0
         if not stopping['flag']:
-            drain_until_idle([*nodes, recorder], drain_s, max(drain_max_s, drain_s), stopping)
+            working = [n for n, spec in zip(nodes, graph) if spec.drain]
+            drain_until_idle([*working, recorder], drain_s, max(drain_max_s, drain_s), stopping)
     finally:
         stop_all(everything)
         for s, handler in previous.items():

@@ -133,7 +133,10 @@ class WaveLinesNode(Node):
         else:
             self.create_subscription(Image, 'stereo/left/image_raw', lambda m: self.images.append(m), sensor)
         self.create_subscription(HorizonLine, 'horizon', self._on_horizon, reliable)
-        self.create_timer(0.02, self._flush_waiting)
+        # checks the waiting frames' timeouts; runs only while a frame waits (a 50 Hz rclpy timer
+        # alone kept an idle node at a tenth of a core)
+        self.flush_timer = self.create_timer(0.02, self._flush_waiting)
+        self.flush_timer.cancel()
         self.create_subscription(Imu, 'imu/data', self._on_imu, sensor)
         self.create_subscription(CameraInfo, 'stereo/left/camera_info', lambda m: self._on_info('left', m), sensor)
         self.create_subscription(CameraInfo, 'stereo/right/camera_info', lambda m: self._on_info('right', m), sensor)
@@ -159,6 +162,7 @@ class WaveLinesNode(Node):
         frame would otherwise fall back to the IMU depending on the machine's load.
         """
         if not self.waiting:
+            self.flush_timer.cancel()
             return
         had_first = self.waiting.expect_first
         ready = self.waiting.release(time.monotonic(), self.count_publishers('horizon') > 0)
@@ -168,6 +172,10 @@ class WaveLinesNode(Node):
             )
         for disparity, confidence in ready:
             self._process(disparity, confidence)
+        if not self.waiting:
+            self.flush_timer.cancel()
+        elif self.flush_timer.is_canceled():
+            self.flush_timer.reset()
 
     def _on_imu(self, msg: Imu) -> None:
         q = msg.orientation

@@ -100,6 +100,24 @@ def test_every_module_is_an_adapter_by_name_or_a_checked_algorithm():
     assert not adapters_listed, adapters_listed
 
 
+def test_docstrings_fit_a_screen():
+    """Module docstrings say what, units, frames and why in at most 25 lines, every other one in at
+    most 30; measured history lives in docs/<capability>.md."""
+    import ast
+
+    long = []
+    for path in [*SRC.rglob('*.py'), *(ROOT / 'tests').rglob('*.py')]:
+        if {'build', 'install', 'log'} & set(path.relative_to(ROOT).parts):
+            continue
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, (ast.Module, ast.ClassDef, ast.FunctionDef, ast.AsyncFunctionDef)):
+                text = ast.get_docstring(node, clean=False)
+                limit = 25 if isinstance(node, ast.Module) else 30
+                if text and text.count('\n') + 1 > limit:
+                    long.append(f'{path.relative_to(ROOT)}:{getattr(node, "name", "<module>")}')
+    assert not long, long
+
+
 def test_top_folder_stays_small():
     top = sorted(p.name for p in PACKAGES['wave_perception'].glob('*.py'))
     assert len(top) <= 10, top

@@ -16,7 +16,7 @@ body has x along the optical axis, y left, z up: the optical frame rotated so). 
 ZYX Euler, roll positive = right side down, pitch positive = nose (optical axis) down. The
 horizon message's pitch (positive = optical axis above the horizon) is the negative of that.
 Stamps: camera stamps as published; IMU stamps on the IMU's clock, so that
-``t_imu = t_camera + time_offset``.
+``t_imu = t_camera + time_offset``. Measured accuracy: docs/horizon_imu.md#camera-imu-alignment.
 """
 
 from __future__ import annotations

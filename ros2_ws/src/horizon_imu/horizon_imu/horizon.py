@@ -1,58 +1,27 @@
 """Sea-horizon detection in one grey image, with optional temporal tracking.
 
-Seed 001 detects the horizon in three stages: (i) Canny edges; (ii) n columns at u = w*i/n
-(default n = 4) scanned from the top for the first edge pixel; (iii) a per-point Bayesian filter
-over time with a random-walk model plus a line-consistency filter.  That baseline is kept as
-``method="seed_canny"``.  On low-contrast infrared / hazy frames it breaks: the sky/sea step is
-a few grey levels spread over ~4 px, so a Canny threshold either misses it or fires on sky noise,
-and the first edge from the top is then a cloud or a wave.  The default ``method="gradient"``:
+Input: a grey image (uint8 or float, H x W) and its stamp in s (None: an independent frame).
+Output: :class:`HorizonResult`: the line v = slope*u + intercept and points on it (px, origin at
+the centre of the top-left pixel, u right, v down), a confidence in [0, 1], and the camera's roll
+and pitch (rad) from the line and the intrinsics. ``valid`` is False when there is no horizon.
 
-1. Column scan with many columns: the image is box-averaged into ``n_scan_columns`` vertical
-   strips (horizontal smoothing), Gaussian-smoothed along v and differentiated along v (signed,
-   so the sky/sea polarity is kept).  The slowly varying part of the gradient (the sky brightens
-   smoothly towards the horizon) is removed and every strip's gradient is clipped at
-   ``clip_sigma`` noise sigmas, so that a strong partial edge (cloud, breaking wave) cannot
-   outweigh a faint edge that crosses the whole frame.
-2. Line search instead of per-column thresholds: the clipped gradient is averaged along every
-   line v = v0 + m (u - w/2) of a coarse slope grid (a Hough/Radon transform restricted to
-   near-horizontal lines; averaging along the full width is what lifts a faint straight horizon
-   out of the noise).  The line-gradient peaks are scanned from the top (the seed's "first edge
-   from the top"), and the first one that (a) stands ``min_z`` robust sigmas above the profile of
-   the rows above it, (b) has rougher texture (mean |d/du|) below than above -- sea below, sky
-   above; rejects haze layers, cloud bands and all-sea frames -- and (c) is confirmed by the
-   refinement is the horizon.  With ``polarity="auto"`` both signs are searched; of two lines
-   the topmost wins, unless the two are within 3 ``background_sigma_px`` + ``refine_radius_px``
-   and the upper one's raw step is smaller than its background-removed one: that is the ringing of
-   the lower one's step in the background-removed gradient.  Refinement: in every strip the
-   strongest sub-pixel gradient peak within ``refine_radius_px`` of the line, then an iteratively
-   trimmed least-squares fit (the seed's line-consistency filter), at least ``min_support_frac``
-   of the strips must agree.
-   While tracking, only lines near the previous one are searched (ROI); when nothing is found
-   there, the full frame is searched again in the same call (re-acquisition).
-3. Optional temporal filter (seed stage iii): ``n_points`` points on the line each have a 1-D
-   Kalman filter with a random-walk model (process noise ``process_noise_px2_per_s`` px^2/s,
-   measurement noise ``measurement_noise_px`` px, innovation gate ``gate_sigma``); a line is
-   fitted through the filtered points and points further than ``consistency_tol_px`` from it are
-   dropped.  The filter and ROI are reset by :meth:`HorizonDetector.reset`, whenever ``stamp_s``
-   is None (independent frames), and when the time since the previous frame exceeds
-   ``max_gap_s`` (non-continuous footage).
+``method="gradient"`` (default) is built for low-contrast infrared and haze, where the sky/sea step
+is a few grey levels over ~4 px and the seed's Canny baseline (``method="seed_canny"``: first edge
+from the top in ``n_points`` columns) finds nothing or a cloud:
+1. column scan: ``n_scan_columns`` strips, signed gradient along v, slow part removed, clipped at
+   ``clip_sigma`` noise sigmas, so that a strong partial edge cannot outweigh a faint full-width one;
+2. line search: the gradient averaged along near-horizontal lines (a restricted Radon transform
+   lifts a faint straight horizon out of the noise); the first line from the top that stands out
+   (``min_z``), is rougher below than above (sea under sky) and survives the sub-pixel trimmed
+   least-squares refinement wins; while tracking, an ROI around the last line is searched first;
+3. temporal filter: a random-walk Kalman filter per point and a line-consistency test; reset by
+   :meth:`HorizonDetector.reset`, ``stamp_s=None`` or a gap over ``max_gap_s``.
 
-Image coordinates: pixels, origin at the centre of the top-left pixel, u right, v down.
-
-Attitude from the line (exact, no small-angle approximation).  For a camera at height h much
-smaller than the distance to the horizon, the sea horizon is the vanishing line of the sea plane:
-the image of the rays d = ((u-cx)/fx, (v-cy)/fy, 1) that are horizontal, n . d = 0, where n is
-the world "up" unit vector in the camera optical frame (x right, y down, z forward).  With
-pitch theta = elevation of the optical axis above the horizontal plane (positive = looking up)
-and roll phi = rotation about the optical axis (positive = the camera's right side down),
-n = (-sin(phi) cos(theta), -cos(phi) cos(theta), sin(theta)).  The line v = m u + q then gives
-
-    phi   = atan2(-m fx, fy)
-    theta = atan2(v(cx) - cy, sqrt((m fx)^2 + fy^2)),   v(cx) = m cx + q
-
-(:func:`attitude_from_line`; :func:`line_from_attitude` is the forward projection).  Sky is
-assumed above the line, so |roll| < 90 deg.  The dip of the visible horizon below the
-horizontal, acos(R / (R + h)) (about 0.045 deg at h = 2 m), is neglected.
+Attitude, exact (the horizon is the vanishing line of the sea plane): for v = m u + q,
+roll = atan2(-m fx, fy), pitch = atan2(v(cx) - cy, hypot(m fx, fy)); roll positive = right side
+down, pitch positive = optical axis above the horizon, |roll| < 90 deg. The dip of the visible
+horizon (0.045 deg at 2 m) is neglected. Each stage, the derivation and the measured errors on
+infrared frames: docs/horizon_imu.md.
 """
 
 from __future__ import annotations
@@ -425,12 +394,9 @@ class HorizonDetector:
         if len(found) == 2:
             # auto mode, both polarities gave a line: the topmost one is the horizon (the other is
             # a wave or the shore), unless it is the ringing of the lower one's step in the
-            # background-removed gradient.  A bright sky that brightens towards a darker sea leaves
-            # such a false dark-sky line ~1.5 background sigmas above the true one (simulated sea,
-            # 0.5 m: 6 px).  Ringing has a raw step smaller than its background-removed one (the
-            # background made it: 0.3-0.6 times on rendered skies), a real edge a larger one (the
-            # high-pass takes part of the step away: 1.7-3 times, the faint horizon above a
-            # brighter wave band included).
+            # background-removed gradient (a bright sky that brightens towards a darker sea leaves
+            # one a few px above the true line). Ringing has a raw step smaller than its
+            # background-removed one, a real edge a larger one (docs/horizon_imu.md#polarity-and-ringing)
             (r0, raw0, hp0), (r1, _, _) = found
             gap = abs((r1[0] - r0[0]) * u_mid + r1[1] - r0[1])
             if gap <= 3.0 * p.background_sigma_px + p.refine_radius_px and raw0 < hp0:

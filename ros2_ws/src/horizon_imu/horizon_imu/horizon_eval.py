@@ -12,7 +12,8 @@ are not a continuous video (their file-name timestamps jump by seconds to minute
 ``sequence=True`` (``--sequence``) the frames are instead tracked in file-name time order with
 those stamps, the detector resetting itself on gaps longer than ``max_gap_s``.
 
-Command line: ``python -m horizon_imu.horizon_eval --images DIR --gt FILE.jsonl --json OUT.json``.
+Command line: ``python -m horizon_imu.horizon_eval --images DIR --gt FILE.jsonl --json OUT.json``
+(``./wave horizon-eval``). Results on ``horizon_ir``: docs/horizon_imu.md#accuracy-and-speed-on-infrared-frames.
 """
 
 from __future__ import annotations

@@ -1,6 +1,4 @@
-"""Pixhawk MAVLink stream -> IMU samples, the way MAVROS's ``imu`` plugin does it.
-
-No rclpy here: the ROS node (``mavlink_imu_node.py``) is a thin adapter around this module.
+"""Pixhawk MAVLink stream -> IMU samples, the way MAVROS's ``imu`` plugin does it (no rclpy here).
 
 Frames (REP-103 / REP-105, as MAVROS):
   * The autopilot reports the attitude of the *aircraft* body frame (FRD: x forward,
@@ -247,22 +245,17 @@ class ClockOffsetEstimator:
     """Maps vehicle boot time onto the local (ROS) clock.
 
     Sources, best first (``source`` says which one is in use):
-      1. ``'timesync'``: two-way MAVLink TIMESYNC exchanges we initiated. Offset sample
-         m = (t_sent + t_recv)/2 - tc1 (local - vehicle), RTT = t_recv - t_sent. Samples
-         with RTT > ``max_rtt_ns`` are rejected; after ``min_samples`` samples a gate of
-         ``outlier_gate_ns`` around the current estimate rejects outliers, but
-         ``reset_after`` consecutive outliers that agree with each other are taken as a
-         clock jump (e.g. reboot) and restart the filter. The estimate is a least-squares
-         line (offset and drift) through the lowest-RTT half of the last ``window``
-         accepted samples, so asymmetric delay spikes do not bias it. Used while the last
-         accepted exchange is younger than ``timesync_timeout_ns``.
-      2. ``'system_time'``: SYSTEM_TIME gives the vehicle's own boot -> Unix offset. Only
-         valid when time_unix_usec is a real date and, if ``max_system_time_skew_ns`` is
-         set, agrees with the receive-time estimate within that skew (i.e. the vehicle's
-         Unix clock and our clock are comparable).
-      3. ``'receive_time'``: one-way estimate, minimum of (t_recv - time_boot) over the
-         last ``receive_window_ns`` of local time: the least-delayed packet wins.
+      1. ``'timesync'``: our two-way TIMESYNC exchanges, offset m = (t_sent + t_recv)/2 - tc1
+         (local - vehicle). Rejected: RTT above ``max_rtt_ns``; once ``min_samples`` are in, a
+         sample off the estimate by more than ``outlier_gate_ns`` (``reset_after`` agreeing ones
+         are a clock jump and restart the filter). Estimate: a line (offset, drift) through the
+         lowest-RTT half of the last ``window`` samples, so delay spikes do not bias it; used while
+         the last accepted exchange is younger than ``timesync_timeout_ns``.
+      2. ``'system_time'``: SYSTEM_TIME's boot -> Unix offset, when it is a real date and agrees
+         with the receive-time estimate within ``max_system_time_skew_ns``.
+      3. ``'receive_time'``: minimum of (t_recv - time_boot) over the last ``receive_window_ns``.
       4. ``'none'``: nothing seen yet; :meth:`to_local_ns` returns the given fallback.
+    Why each rule: docs/horizon_imu.md#mavlink-clock-offset.
     """
 
     SOURCES = ('timesync', 'system_time', 'receive_time', 'none')

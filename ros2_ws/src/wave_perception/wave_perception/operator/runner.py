@@ -8,9 +8,9 @@ topics are reliable with deep queues (``input_queue_depth``), so that a node whi
 on a loaded machine works through its backlog instead of dropping frames (``--realtime`` keeps
 the live QoS). When the bag has been played it waits at least ``--drain`` seconds and then
 until the nodes are idle, stops everything with SIGINT (SIGKILL after a grace period) and
-prints what was recorded. A node that dies is
-restarted up to ``restart_limit`` times, with a log line each time. Children die with the
-runner (PR_SET_PDEATHSIG), so no process is left behind.
+prints what was recorded. A node that dies is restarted up to ``restart_limit`` times, with a
+log line each time. Children die with the runner (PR_SET_PDEATHSIG), so no process is left
+behind. Why the replay is lossless, and how the drain decides: docs/operator.md.
 """
 
 from __future__ import annotations

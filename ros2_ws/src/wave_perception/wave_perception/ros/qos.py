@@ -140,7 +140,7 @@ def sensor_input_qos(node: Node) -> QoSProfile:
     its player publishes reliable: a node that stalls for a moment (a loaded machine) works
     through the backlog instead of losing frames, so a replay gives the same outputs on a slow
     machine as on a fast one. (Best effort with a deep queue is not enough: under load, Fast DDS
-    lost bursts of 3-8 frames of 1.5 MB before they reached the queue.)
+    lost bursts of frames before they reached the queue; see docs/stereo.md#ros-glue.)
     """
     depth = input_queue_depth(node)
     reliable = node.declare_parameter(

@@ -9,7 +9,9 @@ float32/float64 types, so that the images and the truth stay the same:
   rounded to 1/32 px, float32 weight table, float64 sums).
 No fastmath (no reassociation), IEEE division (error_model='numpy', as numpy) and no parallel
 reductions: results depend only on the inputs and the build.
-The kernels release the GIL, so the renderer runs the two cameras in two threads.
+The kernels release the GIL, so the renderer runs the two cameras in two threads. They compile on
+first use and are cached on disk (jit.py); compile time and the check against the former pipeline:
+docs/sim.md#rendering-speed.
 Units and frames: as in render.py (m, px, level-camera canvas rows/columns).
 """
 

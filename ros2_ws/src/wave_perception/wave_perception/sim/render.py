@@ -1,66 +1,27 @@
-"""Stereo renderer of the simulated sea with real occlusion ("voxel space" column walk).
+"""Stereo renderer of the simulated sea with real occlusion (a "voxel space" column walk).
 
-How it works (per frame, both cameras share one rotation, see camera.py):
-1. The surface eta and its slopes are evaluated on a Cartesian grid around the rig (axes
-   along the horizontal viewing direction and to its left) by one matrix product
-   (SeaSurface.grid). Grid spacing ~ 1/10 of the shortest wavelength that carries
-   more than 0.5 % of the variance (shorter ones are band-limited away in the picture only).
-2. Each camera is first rendered as a *level* virtual camera with the same optical centre,
-   yaw and focal length but zero roll and pitch, on a canvas that covers the real image.
-   In a level camera each image column is the image of a vertical plane through the optical
-   centre, so walking outward along the column's ground line, projecting each surface
-   sample to its row v = cy + f (h - eta) / Z and keeping the running minimum of v gives the
-   visible surface with exact occlusion: the ray through row r hits the water at the first
-   sample whose running-minimum row is <= r; the hit is refined by linear interpolation
-   between the two bracketing samples. Cost O(width x steps). The walk, the shading and the
-   mapping of step 4 are compiled loops (numba, _kernels.py), one pass per canvas column;
-   the two cameras render in two threads.
-3. Shading uses the surface normal: Schlick-Fresnel mix of the sky (a gradient, sampled in
-   the reflected direction) and the water body colour, a fine texture tied to the water's
-   horizontal world coordinates (identical for both cameras, band-limited so that its
-   features are 2-8 px on screen at every range), optional sun glint and whitecaps.
-4. The level canvas is mapped into the real (rolled, pitched) camera by the exact
-   rotation homography K R K^-1. The truth inverse depth is interpolated bilinearly
-   (exact for planes, because 1/Z is affine in the image for a plane) and turned into the
-   real camera's depth Z (along its optical axis) and disparity f B / Z.
-The sky/sea boundary is anti-aliased on the level horizon row, so the rendered horizon is the
-exact image of the sea plane's vanishing line (flat earth).
+Per frame (both cameras share one rotation, see camera.py):
+1. eta and its slopes on a Cartesian grid around the rig, one matrix product (SeaSurface.grid);
+   spacing ~1/10 of the shortest wavelength that carries more than 0.5 % of the variance.
+2. Each camera is rendered as a *level* virtual camera (same centre, yaw and focal length, no
+   roll or pitch): each column is then a vertical plane, and walking out along its ground line
+   while keeping the running minimum of the projected row v = cy + f (h - eta) / Z gives the
+   visible surface with exact occlusion (hits refined between the bracketing samples). Cost
+   O(width x steps), in numba loops (_kernels.py); the two cameras render in two threads.
+3. Shading: Schlick-Fresnel mix of a sky gradient and the water colour, a texture tied to the water's
+   world position (the same for both cameras, 2-8 px on screen at every range), sun glint, whitecaps.
+4. The rotation homography K R K^-1 maps the level canvas into the real camera; inverse depth is
+   interpolated bilinearly (exact for planes) and gives depth Z and disparity f B / Z. The
+   horizon is the exact, anti-aliased image of the sea plane's vanishing line (flat earth).
 
-Truth per frame (all for the primary, "left", camera unless stated):
-- disparity (float32 px, NaN for sky, the horizon row, and pixels on depth discontinuities
-  whose value would be a mixture), depth Z (m, same NaNs);
-- occlusion (bool): left pixels whose water point is hidden from the OTHER camera by nearer
-  water (the point projects into the other image behind a surface that camera sees closer) --
-  the "disparity-occluded" pixels a matcher cannot match; for a vertical rig these are the
-  strips behind crests that the upper camera sees and the lower one does not (seed 001);
-- out_of_frame (bool): left water pixels whose point falls outside the other image;
-- crests: CrestLine list (see CrestLine).
+Truth of the left camera per frame: disparity (float32 px) and depth Z (m), NaN on the sky, the
+horizon row and depth discontinuities; occlusion (bool: left water pixels hidden from the other
+camera by nearer water, the strips behind crests a matcher cannot match, seed 001);
+out_of_frame (bool: the point falls outside the other image); crests (CrestLine list).
 
-Known limits (measured, see the tests):
-- Texture is point-sampled. Where the camera sits at crest height (0.2 m over Hs 0.25 m) wave
-  back faces are seen so obliquely that the two cameras sample the texture differently: the
-  left/right high-pass correlation in the 1-5 m band drops to ~0.5 (0.9+ at 0.5 m height, where
-  SGBM gets 90 % valid pixels with 0.17 px median error against the truth).
-- A low vertical rig is inherently hard for block matchers: on the sea plane the disparity
-  grows with the row, d = (B / h)(v - v_horizon), a gradient of B/h px per px (0.6 for B = 0.12 m
-  at h = 0.2 m) along the matching direction. The truth is right; matchers suffer.
-- The surface is band-limited to the grid (wavelengths < ~4 grid cells alias), rendered
-  out to max_range and continued as a flat sea to the horizon; flat-earth horizon.
-- Speed (640x360): see benchmark() in the package. On the shared 2-core machine, interleaved
-  with the former numpy/OpenCV renderer at the same load (load average 4-11, other jobs
-  running): 145-180 ms CPU per pair (old 290-350 ms), 1.9-10.2 pairs/s wall clock (old
-  1.5-3.4; the spread is the other jobs). Single-thread CPU per pair (minimum over frames):
-  both cameras' column walk + shading 54 ms, mapping into the real image 19 ms, surface grid
-  12 ms, crest lines 8 ms (computed while the cameras render; the visible-edge crest truth now,
-  by cProfile, ~25 ms there and ~20 ms after rendering: 8.2 pairs/s at load 0.5), occlusion 3 ms,
-  the rest ~8 ms;
-  from these ~65 ms wall per pair (~15 pairs/s) would follow on two idle cores (an estimate:
-  the machine was never idle while this was measured). The grid product is a single-threaded
-  compiled loop because OpenBLAS worker threads keep spinning after each product (~25 ms CPU
-  per pair taken from the two render threads).
-  The first use compiles the kernels (~4-15 s depending on load); they are cached on disk
-  (__pycache__ next to _kernels.py, else numba's user cache dir; in memory only if neither is
-  writable), after which the first frame costs ~0.5 s.
+Limits, measured with the speed in docs/sim.md: the texture is point-sampled (back faces seen
+from crest height look different to the two cameras); a low vertical rig has a disparity
+gradient of B/h px per px along the matching direction; the sea is flat beyond max_range.
 """
 
 from __future__ import annotations
@@ -136,36 +97,27 @@ class RenderOptions:
 class CrestLine:
     """A straight piece of a crest of the simulated surface, as the left camera sees it.
 
-    The crest's ridge (see StereoRenderer._crests) is followed in the image where the left
-    camera sees it; a curved ridge gives several collinear-ish pieces (StereoRenderer._finish_crests).
-    u1, v1, u2, v2: px, endpoints in the left image (u1 <= u2); range: m, horizontal
-    distance from the left optical centre to the piece's middle ridge point; bearing: rad in base_link
-    (0 ahead, > 0 to port); crest_elevation: m above mean water, highest point of the piece; height: m,
-    the crest's prominence there along the viewing direction (crest minus the higher of the two
-    troughs, each the lowest point before a higher crest); length: m on the sea plane;
-    shadow_length / shadow_length_other: m of water behind the crest (along the line of
-    sight through the midpoint) hidden from the left / the other camera; occluded_px: number
-    of occlusion-mask pixels in the 8 px band just beyond the crest in the image;
-    hides_from_other: occluded_px >= 3 (the crest makes an occlusion hole for the matcher);
-    wave_id: id of the matching centreline TruthWave, -1 if none.
+    The crest's ridge (StereoRenderer._crests) is followed where the left camera sees it; a
+    curved ridge gives several pieces (StereoRenderer._finish_crests). Image coordinates are of
+    the left image; ranges and lengths are horizontal, on the sea plane.
     """
 
-    u1: float
-    v1: float
-    u2: float
-    v2: float
-    range: float
-    bearing: float
-    crest_elevation: float
-    height: float
-    length: float
-    shadow_length: float
-    shadow_length_other: float
-    occluded_px: int
-    hides_from_other: bool
-    midpoint_world: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    wave_id: int = -1
-    ridge_points: np.ndarray | None = field(default=None, repr=False)  # (N, 4) world x, y, z, height
+    u1: float  # px, left end of the piece in the left image (u1 <= u2)
+    v1: float  # px, row of the left end
+    u2: float  # px, right end
+    v2: float  # px, row of the right end
+    range: float  # m, horizontal distance from the left optical centre to the piece's middle ridge point
+    bearing: float  # rad in base_link (0 ahead, > 0 to port)
+    crest_elevation: float  # m above mean water, highest point of the piece
+    height: float  # m, prominence along the view: crest minus the higher trough (lowest point before a higher crest)
+    length: float  # m on the sea plane
+    shadow_length: float  # m of water behind the crest (line of sight through the midpoint) hidden from the left camera
+    shadow_length_other: float  # m, the same for the other camera
+    occluded_px: int  # occlusion-mask pixels in the 8 px band just beyond the crest in the image
+    hides_from_other: bool  # occluded_px >= 3: the crest makes an occlusion hole for the matcher
+    midpoint_world: tuple[float, float, float] = (0.0, 0.0, 0.0)  # m, world ridge point under the piece's middle
+    wave_id: int = -1  # id of the matching centreline TruthWave, -1 if none
+    ridge_points: np.ndarray | None = field(default=None, repr=False)  # (N, 7) m: visible edge xyz, height, ridge xyz
 
 
 @dataclass
@@ -766,8 +718,7 @@ class StereoRenderer:
         e = ndimage.map_coordinates(grid['eta'], [gy, gx], order=1, mode='nearest')
         e[:, 0] = wz
         # the back face ends where the surface first rises again: water hidden behind a ripple
-        # farther back is the ripple's shadow, not this crest's (taking the ripple's top as this
-        # crest's edge put near crests' image lines metres behind their ridges)
+        # farther back is the ripple's shadow, not this crest's (docs/sim.md#crest-truth)
         rises = e[:, 1:] > np.minimum.accumulate(e, axis=1)[:, :-1] + BACK_FACE_RISE_TOL_M
         stop = np.where(rises.any(axis=1), np.argmax(rises, axis=1) + 1, len(steps))
         k = np.arange(len(steps))[None, :]

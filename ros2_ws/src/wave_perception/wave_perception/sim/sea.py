@@ -34,55 +34,41 @@ __all__ = ['SeaScenario', 'SeaSimulation', 'SimFrame', 'ImuSamples']
 class SeaScenario:
     """Everything that defines one simulated run. Units SI, angles in degrees where named *_deg.
 
-    hs, tp, gamma: JONSWAP significant wave height (m, >= 0), peak period (s), peak enhancement.
-    heading_deg: direction the waves come FROM relative to the bow, positive to port
-      (0 = head seas, 90 = beam seas from port, 180 = following seas).
-    spreading_deg: directional spread (circular std, deg; 0 = long-crested); spreading_model:
-      'cos2s_half' (cos^2s(dtheta/2)) or 'cos2s' (cos^2s(dtheta)).
-    depth: water depth (m, math.inf = deep). n_components: wave components of the wind sea.
-    swell_hs, swell_tp, swell_heading_deg: optional long-crested swell (swell_hs = 0: none).
-    camera_height: rig centre above mean water (m); baseline: 'horizontal' | 'vertical';
-    baseline_length: m; width, height: px; focal_px: px (None: from hfov_deg);
-    mount_pitch_deg: optical axis below the deck plane (deg, > 0 looks down).
-    rate_hz: frame rate; speed: boat speed (m/s); duration: s; t0: s, first frame time;
-    seed: random seed of the sea (phases, frequencies, directions).
-    boat_length, boat_beam (m), boat_time_constant (s): boat response (boat.py).
-    crest_threshold: m, crest elevation of a truth wave on the centreline (None: 0.3 hs).
-    crest_min_height: m, smallest trough-to-crest height of a truth crest in the image (None: 0.1 hs).
-    start_stamp_ns: ROS time of t = 0.
+    Directions are relative to the bow, positive to port, and name where the waves come FROM
+    (0 = head seas, 90 = beam seas from port, 180 = following seas).
     """
 
-    hs: float = 0.25
-    tp: float = 4.0
-    gamma: float = 3.3
-    heading_deg: float = 0.0
-    spreading_deg: float = 25.0
-    spreading_model: str = 'cos2s_half'
-    depth: float = math.inf
-    n_components: int = 96
-    swell_hs: float = 0.0
-    swell_tp: float = 10.0
-    swell_heading_deg: float = 0.0
-    camera_height: float = 0.2
-    baseline: str = 'horizontal'
-    baseline_length: float = 0.12
-    width: int = 640
-    height: int = 360
-    focal_px: float | None = None
-    hfov_deg: float = 72.0
-    mount_pitch_deg: float = 8.0
-    rate_hz: float = 10.0
-    speed: float = 0.0
-    duration: float = 10.0
-    t0: float = 0.0
-    seed: int = 0
-    boat_length: float = 1.0
-    boat_beam: float = 0.3
-    boat_time_constant: float = 0.3
-    crest_threshold: float | None = None
-    crest_min_height: float | None = None
-    start_stamp_ns: int = 1_767_225_600_000_000_000
-    render: RenderOptions = field(default_factory=RenderOptions)
+    hs: float = 0.25  # m, JONSWAP significant wave height (>= 0)
+    tp: float = 4.0  # s, JONSWAP peak period
+    gamma: float = 3.3  # JONSWAP peak enhancement (>= 1)
+    heading_deg: float = 0.0  # deg, direction the wind sea comes from, relative to the bow (> 0 to port)
+    spreading_deg: float = 25.0  # deg, directional spread (circular std; 0 = long-crested)
+    spreading_model: str = 'cos2s_half'  # 'cos2s_half' (cos^2s(dtheta/2)) or 'cos2s' (cos^2s(dtheta))
+    depth: float = math.inf  # m, water depth (math.inf = deep)
+    n_components: int = 96  # wave components of the wind sea
+    swell_hs: float = 0.0  # m, significant height of an optional long-crested swell (0: none)
+    swell_tp: float = 10.0  # s, swell peak period
+    swell_heading_deg: float = 0.0  # deg, direction the swell comes from, relative to the bow
+    camera_height: float = 0.2  # m, rig centre above mean water
+    baseline: str = 'horizontal'  # 'horizontal' | 'vertical'
+    baseline_length: float = 0.12  # m, stereo baseline
+    width: int = 640  # px, image width
+    height: int = 360  # px, image height
+    focal_px: float | None = None  # px (None: from hfov_deg)
+    hfov_deg: float = 72.0  # deg, horizontal field of view, used when focal_px is None
+    mount_pitch_deg: float = 8.0  # deg, optical axis below the deck plane (> 0 looks down)
+    rate_hz: float = 10.0  # Hz, frame rate
+    speed: float = 0.0  # m/s, boat speed
+    duration: float = 10.0  # s, length of the run
+    t0: float = 0.0  # s, simulation time of the first frame
+    seed: int = 0  # random seed of the sea (phases, frequencies, directions)
+    boat_length: float = 1.0  # m, hull footprint length (boat.py)
+    boat_beam: float = 0.3  # m, hull footprint beam
+    boat_time_constant: float = 0.3  # s, low-pass time constant of the boat response
+    crest_threshold: float | None = None  # m, crest elevation of a truth wave on the centreline (None: 0.3 hs)
+    crest_min_height: float | None = None  # m, smallest trough-to-crest height of an image crest (None: 0.1 hs)
+    start_stamp_ns: int = 1_767_225_600_000_000_000  # ns, ROS time of t = 0
+    render: RenderOptions = field(default_factory=RenderOptions)  # renderer settings
 
     def __post_init__(self) -> None:
         def bad(msg: str) -> None:

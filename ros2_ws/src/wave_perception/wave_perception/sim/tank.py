@@ -1,50 +1,27 @@
 """Wave-tank simulator for the floating-marker stereo gauge (seed 000, WLSS Test C).
 
-Pure numpy/OpenCV, no rclpy.  Renders what two rectified cameras 4 m above the
-water see of nine red 40 mm floating markers moored on a 3x3 grid 11-15 m away,
-while long-crested irregular JONSWAP waves pass under them, and gives the truth
-(marker positions, elevation at each marker, elevation at a resistive probe).
+Pure numpy/OpenCV, no rclpy. Renders what two rectified cameras 4 m above the water see of nine
+red 40 mm floating markers moored on a 3x3 grid 11-15 m away while long-crested irregular
+JONSWAP waves pass under them, and gives the truth: marker positions, the elevation at each
+marker and at a resistive probe.
 
-Frames and units
-----------------
-* Lab frame "tank" (REP-103, m): x horizontal, away from the cameras; y to the
-  left; z up; z = 0 is the still-water plane; origin below the middle of the
-  camera baseline.  Cameras at (0, +B/2, H) (left) and (0, -B/2, H) (right).
-* Rectified cameras (optical frames): x right, y down, z along the optical axis,
-  both pitched down by ``pitch_deg`` and sharing one rotation, so the right
-  camera's P has ``P[0,3] = -fx*B`` and epipolar lines are image rows.
-* Images: RGB uint8, u right, v down, pixel centres at integer coordinates.
-* Time: s from the start of the run; stamps in ns.
+Frames: lab frame "tank" (REP-103, m): x horizontal away from the cameras, y left, z up, z = 0
+the still-water plane, origin below the baseline midpoint; cameras at (0, +B/2, H) (left) and
+(0, -B/2, H) (right), rectified (optical x right, y down, z forward), both pitched down by
+pitch_deg with one rotation, so right P[0,3] = -fx B and epipolar lines are rows. Images RGB
+uint8, u right, v down, pixel centres at integers. Time s from the start of the run, stamps ns.
 
-Physics (linear theory, finite depth)
--------------------------------------
-eta(x, y, t) = sum_i a_i cos(k_i (x cos(th) + y sin(th)) - w_i t + phi_i),
-w_i^2 = g k_i tanh(k_i h).  A loosely moored floating marker moves with the
-surface water particles: to first order its horizontal excursion is
-xi = -sum_i a_i coth(k_i h) sin(theta_i) along the propagation direction, so it
-samples the surface at a moving point, eta(x0 + xi, t).  Against a fixed
-(Eulerian) probe this flattens crests, sharpens troughs and raises the mean
-level by sum_i a_i^2 k_i coth(k_i h) / 2 (seed 000 Sec. 4.2, Magnusson et al.)
--- a second-order effect that the simulator therefore reproduces exactly at
-second order in wave steepness.  There are no bound (Stokes) harmonics in the
-Eulerian surface: the simulated probe series is Gaussian.
+Physics (linear, finite depth, sim/spectrum.py): eta = sum a_i cos(k_i (x cos th + y sin th) -
+w_i t + phi_i), w_i^2 = g k_i tanh(k_i h). A moored marker rides on a surface particle: its
+first-order horizontal excursion xi = -sum a_i coth(k_i h) sin(theta_i) makes it sample
+eta(x0 + xi, t), which against a fixed probe flattens crests, sharpens troughs and raises the
+mean level by sum a_i^2 k_i coth(k_i h) / 2 (seed 000 Sec. 4.2). The Eulerian surface has no
+bound harmonics: the probe series is Gaussian.
 
-The JONSWAP spectrum and the finite-depth dispersion relation come from
-``sim/spectrum.py`` (shared with the open-sea simulator).
-
-Rendering
----------
-The water (dark, with a ripple texture, fixed lamp reflections and a fixed
-noise pattern) is drawn once per camera.  Per frame only patches around the
-markers are redrawn: fresh sensor noise in a patch the size of a tracker search
-box, the shaded sphere (Lambert + Blinn-Phong highlight, anti-aliased edge),
-its dim mirrored reflection on the water, white specular glints on the water
-near the marker and tiny red glints (1-2 px, what a 3x3 opening removes).  A
-wave crest between the camera and the marker hides the lower part of the
-sphere (line-of-sight occlusion).  ``temporal_noise='full'`` adds noise to the
-whole frame instead (slower; drawn from a bank of three full-frame noise
-fields, so frames two apart can share their noise).  Outside the patches the
-'patches' mode keeps the fixed noise pattern of the background.
+Rendering: the water is drawn once per camera; per frame only patches around the markers are
+redrawn: fresh noise; the shaded sphere, its lower part hidden behind a nearer crest; its
+reflection; white and tiny red glints that tempt a colour segmenter. temporal_noise='full'
+re-noises the whole frame instead (slower). Details: docs/sim.md#tank-scene.
 """
 
 from __future__ import annotations

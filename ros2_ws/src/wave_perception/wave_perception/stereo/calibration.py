@@ -944,7 +944,8 @@ def horizon_disparity_offset(
     on a flat sea d = c (v - v_horizon(u)). A non-zero intercept is a convergence error of the pair (rotation
     about the axis perpendicular to the baseline in the image plane), which epipolar geometry alone hardly sees
     because it moves points ALONG the epipolar lines. Fit d = a + c (v - v_h(u)) robustly; returns (a, c).
-    Waves bias a by about a pixel at grazing angles (near the horizon only crests are seen, which bends the line).
+    Waves bias a at grazing angles (near the horizon only crests are seen, which bends the line); horizon_sigma_px
+    covers it (docs/stereo.md#feature-self-calibration).
     ``horizons`` are the left-image horizons per pair (v = slope*u + intercept, raw image px).
     """
     lc, rc = rectify_pair(left, right, R, t)

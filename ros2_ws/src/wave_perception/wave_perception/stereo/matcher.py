@@ -5,27 +5,20 @@ Plain numpy/OpenCV algorithms behind the disparity node (no rclpy here).
 Conventions
 -----------
 * Images: u right, v down, pixels; array index ``[v, u]``.
-* Cameras are described the way ``sensor_msgs/CameraInfo`` does it: K (3x3),
-  D (distortion, plumb_bob / rational_polynomial), R (3x3 rectification
-  rotation) and P (3x4 projection of the rectified camera).
-* The *first* camera is the reference: left camera of a horizontal rig, top
-  camera of a vertical rig. Disparities, validity, confidence and points are
-  all given in the first camera's rectified image / ``*_optical`` frame.
-* Horizontal rig: second camera to the right, ``P2[0,3] = -fx*B``. A point at
-  depth Z is seen at ``u2 = u1 - fx*B/Z``, so ``d = u1 - u2 > 0``.
-* Vertical rig: second camera below the first (+y of the optical frame),
-  ``P2[1,3] = -fy*B``. From ``v = fy*(Y - B)/Z + cy`` the point's row in the
-  second image is *smaller*: ``v2 = v1 - fy*B/Z`` and ``d = v1 - v2 > 0``.
-  Rotating both images 90 deg counter-clockwise maps the row v to the column
-  ``u' = v`` (and u to ``v' = W-1-u``), so in the rotated frame the first
-  (top) image plays the matcher's *left* image with positive disparity
-  ``u'1 - u'2 = v1 - v2``. The clockwise rotation would flip the sign (the
-  matcher would then need the bottom image as reference and publish in the
-  wrong frame). The disparity is rotated back clockwise afterwards.
-* Disparity values follow stereo_msgs/DisparityImage as stereo_image_proc fills
-  it: ``d = d_matcher - (c1 - c2)`` (principal-point offset, c = cx or cy),
-  ``Z = f*T/d``, ``delta_d = 1/16`` (times the downscale factor),
-  ``max_disparity = min_disparity + disparity_range - 1``.
+* Cameras are described the way ``sensor_msgs/CameraInfo`` does it: K (3x3), D (distortion,
+  plumb_bob / rational_polynomial), R (3x3 rectification rotation) and P (3x4 projection of the
+  rectified camera).
+* The *first* camera is the reference: left camera of a horizontal rig, top camera of a vertical
+  rig. Disparities, validity, confidence and points are all given in the first camera's rectified
+  image / ``*_optical`` frame.
+* Horizontal rig: second camera to the right, ``P2[0,3] = -fx*B``, ``d = u1 - u2 = fx*B/Z > 0``.
+* Vertical rig: second camera below the first (+y), ``P2[1,3] = -fy*B``, ``d = v1 - v2 = fy*B/Z > 0``.
+  Both images are rotated 90 deg counter-clockwise (row v becomes column ``u' = v``), so the top image
+  is the matcher's left image with positive disparity; the disparity is rotated back clockwise. The
+  clockwise rotation would flip the sign (derivation: docs/stereo.md#vertical-rig-rotation).
+* Disparity values follow stereo_msgs/DisparityImage as stereo_image_proc fills it:
+  ``d = d_matcher - (c1 - c2)`` (principal-point offset, c = cx or cy), ``Z = f*T/d``,
+  ``delta_d = 1/16`` (times the downscale factor), ``max_disparity = min_disparity + disparity_range - 1``.
 """
 
 from __future__ import annotations
@@ -98,7 +91,7 @@ class StereoParams:
     downscale: int = 1  # 1, 2 or 4: match on a reduced image for real time on big frames
     full_width: bool = True  # pad the pair on the left so the first disparity_range columns get matched too
     subpixel_equalize: bool = True  # undo the matcher's pull of sub-pixel values towards integers
-    #   (pixel locking; see StereoMatcher.compute)
+    #   (pixel locking; see StereoMatcher._subpixel_shift)
     # confidence
     lr_check: Literal['order', 'warp', 'flipped'] = 'order'  # how LR consistency is checked
     lr_tolerance: float = 1.0  # px, LR disagreement giving an LR factor of 0.5 (warp/flipped)
@@ -536,8 +529,17 @@ class StereoMatcher:
 
     @staticmethod
     def _subpixel_shift(d16: np.ndarray, valid: np.ndarray) -> np.ndarray | None:
-        """float32[DPP]: fixed-point disparity units to add per fractional value (see compute),
-        or None when the frame cannot be equalised."""
+        """float32[DPP]: fixed-point disparity units to add per fractional value, or None when the
+        frame cannot be equalised.
+
+        SGBM's sub-pixel interpolation pulls values towards whole pixels (pixel locking), which
+        draws a false ripple of one step per whole pixel of disparity into the water's shape. A sea
+        surface spans many disparities, so its true fractional parts are uniform: each of the 16
+        fixed-point fractions moves to the middle of its share of the frame's cumulative histogram,
+        with the mean move set to zero (a global offset is not pixel locking and is left alone).
+        Only when at least ~1000 valid pixels span >= 4 px (5-95 %): a fronto-parallel plane breaks
+        the assumption. Measured effect: docs/stereo.md#sub-pixel-equalisation.
+        """
         q = d16[valid][::3]  # every third valid pixel: the same histogram at a third of the cost
         if q.size < 333:
             return None
@@ -578,7 +580,7 @@ class StereoMatcher:
         flat = np.add(xr, rows, out=self._buf('flat', (h, w), np.intp)).ravel()
         at = self._buf('at', (h, w), np.int16)
         if self.params.lr_check == 'flipped':
-            # True right-view disparity: run the matcher on the mirrored pair.
+            # True right-view disparity: run the matcher on the mirrored pair (about twice the matcher's cost).
             dr16 = cv2.flip(self._match(cv2.flip(b, 1), cv2.flip(a, 1)), 1)
             np.take(dr16.ravel(), flat, out=at.ravel())
             bad |= at < self._matcher.getMinDisparity() * DPP
@@ -630,13 +632,12 @@ class StereoMatcher:
         """Pixel-scale photometric check, uint8 index 4 * mean residual (grey levels, saturated).
 
         residual(u) = |hp(a)(u) - hp(b)(u - d(u))|, hp(x) = x - 7x7 box mean of x (removes
-        the brightness offset between the cameras: sky reflection differs by up to ~10 grey
-        levels between the two cameras of a vertical rig), the second image sampled
-        bilinearly at the sub-pixel target, averaged over 3x3 px. The 5x5 matching window
-        averages a 1-px strip of water that the second camera cannot see (just beyond a
-        crest, where it sees the crest instead) together with its visible neighbours and
-        still finds their disparity; the 3x3 residual keeps the strip's mismatch. Returns
-        a scratch buffer that the next call overwrites.
+        the brightness offset between the cameras, such as their different view of the sky's
+        reflection), the second image sampled bilinearly at the sub-pixel target, averaged
+        over 3x3 px. The 5x5 matching window averages a 1-px strip of water that the second
+        camera cannot see (just beyond a crest, where it sees the crest instead) together with
+        its visible neighbours and still finds their disparity; the 3x3 residual keeps the
+        strip's mismatch. Returns a scratch buffer that the next call overwrites.
         """
         h, w = d16.shape
         key = ('photo', h, w)
@@ -679,10 +680,10 @@ class StereoMatcher:
         tolerance = photometric_tolerance x the median residual over the mask ``ref``
         (uint8, non-zero = reference pixel; grey levels, at least PHOTO_FLOOR): the residual
         of correct matches scales with sensor noise, image contrast and how differently the
-        two cameras see the water (the cameras of a vertical rig differ in height: about
-        twice the residual of a horizontal rig on the simulator), so a fixed grey-level
-        tolerance would suit one camera only. The median is taken on every 3rd row and
-        column (~1/9 of the pixels, 25k at 640x360: ample for a median, 9x less work).
+        two cameras see the water (the cameras of a vertical rig differ in height, which
+        raises it; docs/stereo.md#photometric-check), so a fixed grey-level tolerance would
+        suit one camera only. The median is taken on every 3rd row and column (~1/9 of the
+        pixels, 25k at 640x360: ample for a median, 9x less work).
         """
         qs, rs = np.ascontiguousarray(q[1::3, 1::3]), np.ascontiguousarray(ref[1::3, 1::3])
         hist = cv2.calcHist([qs], [0], rs, [256], [0, 256]).ravel()
@@ -745,66 +746,26 @@ class StereoMatcher:
     def compute(self, left: np.ndarray, right: np.ndarray) -> StereoResult:
         """Disparity + confidence for one raw (or rectified) image pair.
 
-        left/right: first (left or top) and second (right or bottom) camera images,
-        HxW or HxWxC uint8 / uint16 / float in [0, 1], same size as the camera infos.
+        left/right: first (left or top) and second (right or bottom) camera images, HxW or HxWxC uint8 /
+        uint16 / float in [0, 1], same size as the camera infos. Confidence (float32 in [0, 1], 1 = trustworthy,
+        0 = no information) is the product of these terms, computed in the matching frame and resampled
+        (nearest) with the disparity:
 
-        Confidence (float32, [0, 1], 1 = trustworthy, 0 = no information) is the product
+        * valid: the matcher accepted the pixel (uniqueness, internal LR check, speckle and BM texture filters);
+        * c_tex = g^2 / (g^2 + texture_gradient^2), g = mean |dI/du| (grey levels/px, 3x3 Sobel along the
+          baseline) over confidence_window: flat water gives the matcher no evidence;
+        * c_lr by lr_check: 'order' (default, cheapest; ``_order_gap``) ramps from 0 at a gap <= 0.25 px to 1 at
+          >= 0.75 px; 'warp' / 'flipped' (``_lr_disagreement``) give 1 / (1 + (|dL - dR| / lr_tolerance)^2);
+          0 where the target falls outside the second image;
+        * c_edge = 1 / (1 + (r / edge_scale)^2), r = max over both axes of |d(u-k) - 2 d(u) + d(u+k)|,
+          k = confidence_window // 2, rejected pixels as min_disparity - 1: r is 0 on planes of any slant and
+          large next to disparity steps (crest edges) and on the rims of holes;
+        * c_photo = 1 / (1 + (r / tol)^2) (``_photometric_residual``, ``_photometric_lut``; 1 when
+          photometric_tolerance is 0): the second camera must see the same water at pixel scale, which
+          catches the thin strips hidden just beyond crests that the other terms miss.
 
-            conf = valid * c_tex * c_lr * c_edge * c_photo
-
-        * valid: the matcher accepted the pixel: its uniqueness test (best cost beats the
-          runner-up by uniqueness_ratio %), its internal left-right check
-          (disp12_max_diff), speckle filter, BM texture threshold; 0 otherwise.
-        * c_tex = g^2 / (g^2 + texture_gradient^2), g = mean |dI/du| (grey levels/px,
-          3x3 Sobel along the baseline) over confidence_window: flat (textureless) water
-          gives the matcher no evidence.
-        * c_lr: left-right consistency, chosen by lr_check:
-          'order' (default, cheapest): visibility order. gap = min over u' > u of the
-          second-image target u' - d(u') minus this pixel's target u - d(u); visible
-          pixels of a smooth surface have gap ~ 1 px, pixels the second camera cannot
-          see (water behind a crest) or with too small a disparity have gap <= 0.
-          c_lr ramps from 0 at gap <= 0.25 px to 1 at gap >= 0.75 px.
-          'warp': c_lr = 1 / (1 + (|dL(u) - dR(u - dL(u))| / lr_tolerance)^2) with dR the
-          z-buffered forward warp of dL (nearest surface wins).
-          'flipped': the same formula with dR from a second, mirrored matcher run (true
-          right-view disparity, an independent second opinion; ~2x matcher cost).
-          c_lr = 0 where the target falls outside the second image.
-        * c_edge = 1 / (1 + (r / edge_scale)^2), r = max over both image axes of
-          |d(u-k) - 2 d(u) + d(u+k)|, k = confidence_window // 2, rejected pixels counted
-          as min_disparity - 1: 0 on planes of any slant, the jump within k px of a
-          disparity step (window fattening at crest edges) and on the rim of rejected,
-          non-unique regions (weak support).
-        * c_photo = 1 / (1 + (r / tol)^2) (1 when photometric_tolerance is 0): the
-          pixel-scale check that the second camera sees the same water.
-          r = max(0, 3x3 mean of |hp(I1)(u) - hp(I2)(u - d)| - PHOTO_SUBPIXEL * g) (grey
-          levels; hp = minus the 7x7 local mean, which removes brightness offsets between
-          the cameras; I2 sampled bilinearly at the sub-pixel target; g as in c_tex, so a
-          quarter-pixel error on strong texture costs nothing), tol =
-          photometric_tolerance x the frame's median r over valid pixels with
-          c_tex * c_lr >= 0.5 (taken as at least PHOTO_FLOOR = 2 grey levels).
-          Why: truth-occluded water on the simulated sea is mostly 1-px strips just
-          beyond crest silhouettes (median run 1-2 px; the silhouette's row differs by a
-          fraction of a pixel between the two viewpoints), whose disparity the 5x5
-          window still gets right from the visible neighbours (2/3 within 1 px), so
-          neither the order check nor c_edge sees them; the second camera sees the crest
-          there instead, which a 3x3 residual keeps. It also ranks matching errors
-          (ROC AUC 0.94 -> 0.99, 0.95 -> 0.98 on simulator bags of a horizontal and a
-          vertical 12 cm rig at 0.5 m). Lower photometric_tolerance flags more of those
-          strips and more visible water.
-        Evaluated in the matching frame and resampled (nearest) with the disparity.
-
-        Sub-pixel equalisation (``subpixel_equalize``).  SGBM's sub-pixel interpolation pulls
-        values towards whole pixels (pixel locking): on simulated sea bags 3x too many valid
-        pixels had a fractional part within 1/16 px of an integer and 9x too few near 1/2, with a
-        bias of -0.18 to +0.11 px that depends on the true fractional part, which puts a false
-        ripple of one step per whole pixel of disparity into the water's shape.  A sea surface
-        spans many disparities, so its true fractional parts are uniform: each of the 16
-        fixed-point fractions is moved to the middle of its share of the frame's cumulative
-        histogram, with the mean move set to zero (a global offset is not pixel locking and is
-        left alone).  Done only when the valid pixels number at least 1000 and their 5-95 %
-        disparity range spans >= 4 px (a fronto-parallel plane breaks the assumption).
-        Measured (MAE of pixels within 1 px of the truth, 30 s / 12 s scenes): 12 cm rig at
-        0.5 m 0.165 -> 0.130 px, at 1 m 0.126 -> 0.074 px; 1.1 m rig at 2 m 0.238 -> 0.226 px.
+        ``subpixel_equalize`` then undoes SGBM's pull towards whole pixels (``_subpixel_shift``).
+        Definitions in full and the measurements behind these choices: docs/stereo.md.
         """
         t0 = time.perf_counter()
         g1, g2 = to_mono8(left, 'left image'), to_mono8(right, 'right image')

@@ -1,48 +1,26 @@
 """Floating-marker wave gauges from a rectified stereo pair (seed 000, WLSS).
 
-Algorithm module (numpy/OpenCV/scipy, no rclpy).  Per frame and per camera:
+Algorithm module (numpy/OpenCV/scipy, no rclpy). Per frame and camera:
+1. one search box per marker (given, or found in the first frame: red blobs of plausible size
+   paired along the epipolar rows); boxes follow their marker (constant-velocity prediction)
+   and grow while it is missing;
+2. in each box: HSV segmentation (red wraps around H = 0), a 3x3 closing (fills the highlight),
+   the seed's 3x3 opening (removes 1-2 px red glints); where colour does not give exactly one
+   blob of plausible size, a Hough-circle fallback on a redness image (nothing: a failure);
+3. a sub-pixel centroid weighted linearly in the red chroma, so an anti-aliased edge pixel counts
+   with its coverage; the centre row comes from the top edge when a crest hides the bottom;
+4. optimal association of candidates to tracks (linear_sum_assignment on the gated
+   distance-to-prediction cost: the seed's Eq. 6 check matrix);
+5. stereo: left and right on one row, Z = f B / d, X and Y from the left pixel;
+6. the still-water plane (SVD fit to the markers' mean positions in a still recording) is the
+   lab z = 0; fitted to the centres, so a marker's lab z is the water elevation at it;
+7. gap filling (series(), or pop_final() online, max_gap + 1 frames late): gaps of up to max_gap
+   frames are interpolated (STATUS_INTERPOLATED), longer ones are STATUS_LOST (NaN).
 
-1. one search box per marker (given, or found in the first frame: connected
-   red blobs of plausible size, paired left/right along the epipolar rows);
-   boxes follow their marker (constant-velocity prediction) and grow while it
-   is missing;
-2. in each box: HSV colour segmentation (red wraps around H = 0; thresholds in
-   HSVThresholds), a 3x3 closing (fills the white highlight on the sphere) and
-   the seed's 3x3 morphological opening (removes 1-2 px red glints); if
-   colour does not give exactly one blob of plausible size, a Hough-circle
-   fallback (cv2.HoughCircles on a redness image); no result = segmentation
-   failure for that marker in that camera;
-3. intensity-weighted sub-pixel centroid (and a top-edge centre row used
-   when the bottom of the sphere is hidden): weights linear in the red chroma
-   R - (G+B)/2 above the local background, so an anti-aliased edge pixel
-   counts with its partial coverage (residual pixel-locking ~0.02 px on the
-   3.4 px-radius far markers); specular holes filled by a closing;
-4. frame-to-frame optimal association of all candidates to all tracks
-   (scipy.optimize.linear_sum_assignment on the distance-to-prediction cost
-   matrix, gated) -- the seed's Eq. 6 check matrix;
-5. stereo: left/right observations of a marker must lie on the same row;
-   Z = f B / d, X and Y from the left pixel (left rectified optical frame);
-6. still-water plane (SVD fit to the markers' mean positions in a still
-   recording) defines the lab frame "tank": z up, z = 0 still water;
-7. gap filling afterwards (series(), or pop_final() online with a delay of
-   max_gap + 1 frames): gaps of at most max_gap frames are linearly
-   interpolated (STATUS_INTERPOLATED); longer ones are STATUS_LOST with NaN
-   positions.
-
-Accuracy limits measured on the tank simulator (Test C, Hs 0.10 m): a wave
-crest between the camera and a marker in a trough hides the sphere's lower
-part and lifts its centroid (troughs read ~2.5 mm shallow); when the visible
-area drops, the centre row is therefore taken from the sub-pixel top edge
-(occlusion_correction), which leaves ~1 mm in the deepest troughs and
-0.3-1.3 mm RMS elevation error at 11-15 m.  The floater itself samples the
-surface at a moving point (Lagrangian crest flattening, see sim/tank.py).
-
-Frames: camera = left rectified optical frame (x right, y down, z forward, m);
-lab = "tank" (x along the ground away from the cameras, y left, z up, m, origin
-on the plane below the baseline midpoint).  Pixels: u right, v down.
-
-Because the plane is fitted to marker *centres*, z = 0 is the still-water level
-of the centres, so the lab z of a marker is the water elevation at it.
+Frames: camera = left rectified optical frame (x right, y down, z forward, m); lab = "tank" (x
+along the ground away from the cameras, y left, z up, m, origin on the plane below the baseline
+midpoint). Pixels: u right, v down. A floater samples the surface at a moving point (Lagrangian
+crest flattening, sim/tank.py). Measured accuracy against the simulator's truth: docs/tank.md.
 """
 
 from __future__ import annotations
@@ -106,38 +84,27 @@ class HSVThresholds:
 class TrackerParams:
     """Tracker parameters (pixels unless stated).
 
-    box_half_px: half size of a search box; while its marker is missing it
-        grows by 25 % per missed frame up to 2.5x (the gate by the square of
-        that) and, after 2 missed frames, is centred on the marker's mean
-        position.  open_kernel_px: size of the morphological opening (<= 1
-        disables it; 3 is the seed's 3x3).  min_area_px: smallest blob kept
-        after opening; the per-marker plausible area is [0.25, 3] x the area
-        learnt at initialisation.  gate_px: largest distance between a
-        prediction and the candidate assigned to it.  max_gap: longest gap
-        (frames) that series() interpolates.  epipolar_tol_px: largest
-        |v_left - v_right| of a stereo pair.  init_*: blob sizes accepted by
-        the automatic initialisation.  hough_*: cv2.HoughCircles settings.
-        occlusion_correction: take the centre row from the top edge when the
-        visible area drops below occlusion_area_ratio x its recent level (a
-        crest in front hides the bottom of the sphere).
+    While a marker is missing its search box grows by 25 % per missed frame up to 2.5x (the gate
+    by the square of that) and, after 2 missed frames, is centred on the marker's mean position.
+    A marker's plausible blob area is [0.25, 3] x the area learnt at initialisation.
     """
 
-    hsv: HSVThresholds = field(default_factory=HSVThresholds)
-    box_half_px: int = 20
-    open_kernel_px: int = 3
-    min_area_px: int = 3
-    gate_px: float = 12.0
-    max_gap: int = 5
-    epipolar_tol_px: float = 2.0
-    init_min_area_px: int = 6
-    init_max_area_px: int = 2000
-    hough: bool = True
-    hough_param1: float = 60.0
-    hough_param2: float = 5.0
-    hough_min_red_fraction: float = 0.3
-    redness_floor: float = 20.0
-    occlusion_correction: bool = True
-    occlusion_area_ratio: float = 0.92
+    hsv: HSVThresholds = field(default_factory=HSVThresholds)  # red colour window
+    box_half_px: int = 20  # px, half size of a search box
+    open_kernel_px: int = 3  # px, size of the morphological opening (<= 1: none; 3 is the seed's 3x3)
+    min_area_px: int = 3  # pixels, smallest blob kept after the opening
+    gate_px: float = 12.0  # px, largest distance between a prediction and the candidate assigned to it
+    max_gap: int = 5  # frames, longest gap that series() interpolates
+    epipolar_tol_px: float = 2.0  # px, largest |v_left - v_right| of a stereo pair
+    init_min_area_px: int = 6  # pixels, smallest blob the automatic initialisation accepts
+    init_max_area_px: int = 2000  # pixels, largest blob the automatic initialisation accepts
+    hough: bool = True  # Hough-circle fallback where colour does not give exactly one blob
+    hough_param1: float = 60.0  # cv2.HoughCircles param1 (upper Canny threshold)
+    hough_param2: float = 5.0  # cv2.HoughCircles param2 (accumulator threshold)
+    hough_min_red_fraction: float = 0.3  # least fraction of a Hough circle's disc that is red in the colour mask
+    redness_floor: float = 20.0  # grey levels taken off R - max(G, B) in the Hough redness image
+    occlusion_correction: bool = True  # centre row from the top edge when a crest hides the sphere's bottom
+    occlusion_area_ratio: float = 0.92  # occluded: visible area below this x its recent 80th percentile
 
     @classmethod
     def small_images(cls) -> TrackerParams:
@@ -147,8 +114,7 @@ class TrackerParams:
         their centroids, so no opening: the area gate (>= 1/4 of the learnt
         marker area) rejects the 1-2 px red glints instead.  Boxes and gate
         halve with the image.  No occlusion correction: the top edge of a
-        1.7 px-radius marker is too noisy (far-row RMS 3.6 mm with it, 3.2
-        without, on the Test C simulation).
+        1.7 px-radius marker is too noisy (docs/tank.md#small-images).
         """
         return cls(
             open_kernel_px=0, min_area_px=2, init_min_area_px=4, box_half_px=10, gate_px=6.0, occlusion_correction=False
@@ -203,8 +169,9 @@ def _clean_mask(raw: np.ndarray, params: TrackerParams) -> np.ndarray:
 
     The closing first fills the white specular spot on the sphere (no red
     there): on a 7 px marker the opening alone would eat the pixels around
-    that hole and shift the centroid by ~1 px.  Isolated 1-2 px red glints
-    stay isolated through the closing and the opening removes them.
+    that hole and shift the centroid (docs/tank.md#marker-segmentation).
+    Isolated 1-2 px red glints stay isolated through the closing and the
+    opening removes them.
     """
     if params.open_kernel_px <= 1:
         return raw
@@ -219,8 +186,8 @@ def _chroma(rgb: np.ndarray) -> np.ndarray:
     An anti-aliased edge pixel covering a fraction c of the marker has
     chroma = c * marker + (1 - c) * background, so after subtracting the
     background level it is proportional to c.  (R - max(G, B) is not linear:
-    it weighted edges affinely in c and gave ~0.05 px pixel-locking on the
-    3.4 px-radius markers of the far row.)
+    it weighted edges affinely in c and locked centroids to pixels more,
+    docs/tank.md#sub-pixel-centroids.)
     """
     c = rgb.astype(np.float32)
     return c[..., 0] - 0.5 * (c[..., 1] + c[..., 2])

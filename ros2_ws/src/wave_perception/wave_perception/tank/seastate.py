@@ -1,39 +1,27 @@
 """Sea-state statistics of a surface-elevation series (seed 000, Tables 2 and 3).
 
-Pure numpy/scipy, no rclpy.  Units: time in s, elevation in m (positive up,
-REP-103 z), frequency in Hz, heights in m, periods in s.
-
-Three groups of numbers are computed from one series:
-
-* elevation statistics (seed Table 2): min, max, std, skewness, kurtosis
-  (non-excess, 3 for a Gaussian sea);
-* zero-upcrossing waves (seed Table 3): N, Hmax, Hmean, Hrms, H1/10, T1/10,
-  H1/3, T1/3, Tmean;
+Pure numpy/scipy, no rclpy.  Units: time in s, elevation in m (positive up, REP-103 z),
+frequency in Hz, heights in m, periods in s.  From one series:
+* elevation statistics (seed Table 2): min, max, std, skewness, kurtosis (non-excess, 3 for
+  a Gaussian sea);
+* zero-upcrossing waves (seed Table 3): N, Hmax, Hmean, Hrms, H1/10, T1/10, H1/3, T1/3, Tmean;
 * spectral parameters from a Welch estimate: Hm0, Tp, fp, Tm01, Tm02.
 
-Wave convention (matches WAFO's ``TimeSeries.wave_parameters`` Hu/Tu):
-
-* the reference level is the series mean by default (``reference="mean"``);
-  WAFO's ``wave_parameters`` uses level 0 and its ``wave_periods``/``dat2wa``
-  use the mean -- for WAFO's sea.dat (mean 1.5e-9 m) both give the same waves;
-* a zero-upcrossing wave runs from one up-crossing of the reference level to
-  the next; its height is the highest sample minus the lowest sample inside it
-  and its period is the difference of the two crossing times, each crossing
-  time linearly interpolated between the two samples that straddle the level;
-* a sample exactly on the level takes the side of the sample before it, so a
-  touch of the level without crossing it is not a crossing;
-* ``start="trough"`` (default, WAFO): the list starts at the first trough,
-  i.e. up-crossings that come before the first down-crossing are dropped, so
-  the first wave starts at the up-crossing that ends the first complete trough
-  (bounded by a down-crossing and an up-crossing).  For sea.dat, which starts
-  below the level, this drops the complete wave from 1.1 s to 7.4 s
-  (H 1.00 m, T 6.25 s) that ``start="upcrossing"`` keeps;
+Wave convention (WAFO's ``TimeSeries.wave_parameters`` Hu/Tu):
+* the reference level is the series mean by default (``reference="mean"``; WAFO's
+  ``wave_parameters`` uses level 0, its ``wave_periods``/``dat2wa`` the mean);
+* a wave runs from one up-crossing of the level to the next; its height is the highest minus
+  the lowest sample inside it, its period the difference of the two crossing times, each
+  interpolated linearly between the two samples that straddle the level;
+* a sample exactly on the level takes the side of the sample before it (a touch is no crossing);
+* ``start="trough"`` (default, WAFO) drops the up-crossings before the first down-crossing, so
+  the first wave starts where the first complete trough ends; ``start="upcrossing"`` keeps them;
 * a series never yields a partial wave: it ends at its last up-crossing.
+Both starts on WAFO's sea.dat: docs/tank.md#zero-upcrossing-convention.
 
-Bad input is refused, never repaired: NaN/inf samples, non-increasing times and
-time gaps (a step over ``gap_factor`` times the median step) raise ValueError.
-``split_at_gaps`` cuts such a series into clean pieces for callers that want to
-analyse the pieces one by one.
+Bad input is refused, never repaired: NaN/inf samples, non-increasing times and time gaps (a
+step over ``gap_factor`` times the median step) raise ValueError.  ``split_at_gaps`` cuts such
+a series into clean pieces for callers that analyse the pieces one by one.
 """
 
 from __future__ import annotations
@@ -58,7 +46,8 @@ class WelchParams:
 
     nperseg: samples per segment; None picks the largest power of two not above
         n/8 (about 15 half-overlapping segments: a steadier peak than fewer,
-        longer segments), but at least MIN_SPECTRUM_SAMPLES.
+        longer segments, docs/tank.md#welch-parameters), but at least
+        MIN_SPECTRUM_SAMPLES.
     noverlap: overlapping samples; None means nperseg // 2.
     window: any scipy.signal.get_window spec.
     detrend: 'constant', 'linear' or False.
@@ -314,9 +303,9 @@ def wave_statistics(waves: list[Wave]) -> dict[str, float]:
 def _refine_peak(freq: np.ndarray, psd: np.ndarray) -> float:
     """Peak frequency (Hz) from a parabola through the log power of the highest
     bin and its two neighbours (a Gaussian fit: for a sine under a Hann window
-    it lands within 0.02 bin of the truth, a parabola on linear power only
-    within 0.12 bin); linear power if a neighbour is zero; the bin frequency
-    itself when the peak is at an end bin."""
+    it lands closer to the truth than a parabola on linear power, see
+    docs/tank.md#spectral-peak); linear power if a neighbour is zero; the bin
+    frequency itself when the peak is at an end bin."""
     k = int(np.argmax(psd))
     if k == 0 or k == psd.size - 1:
         return float(freq[k])

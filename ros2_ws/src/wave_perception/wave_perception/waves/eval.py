@@ -1,85 +1,27 @@
 """``./wave eval waves --bag OUT [--input SIM_BAG] [--json OUT.json]``: wave lines and tracks
-against simulator truth. ``--bag`` and ``--input`` repeated pool several runs (one scene each)
-into one set of metrics.
+against simulator truth; ``--bag`` and ``--input`` repeated pool several runs (one scene each).
 
 OUT is a graph output (``./wave run --bag SIM_BAG --out OUT``) holding ``/waves/lines``,
-``/waves/tracks``, ``/horizon``, ``/stereo/disparity``, ``/stereo/confidence`` and the truth
-topics ``/truth/waves`` and ``/truth/horizon``. SIM_BAG (or OUT itself, if it recorded the
-inputs) supplies the left images and camera_info for the side-by-side comparison of the
-detector's inputs.
+``/waves/tracks``, ``/horizon``, ``/stereo/disparity``, ``/stereo/confidence`` and the truth topics
+``/truth/waves`` and ``/truth/horizon``; SIM_BAG (or OUT, if it recorded the inputs) supplies the
+left images and camera_info for the detector's inputs side by side.  Output: a JSON-ready dict.
 
-Definitions (images: rectified left image, px, u right, v down):
+* Lines (rectified left image, px): a detection matches a truth crest piece within 5 deg, with at
+  least half the shorter segment overlapping and a mean distance of at most 3 px (the issue's
+  criterion), many-to-many (a curved crest is several straight pieces).  Truth crests are scored
+  within ``max_range_m`` and from ``min_height_m`` (0.1 m) up; a detection that matches only
+  unscored crests, or lies beyond the range, counts neither way.  Precision, recall and range
+  error are pooled over frames; the same lines moved off their crests give the chance level.
+* Tracks: confirmed tracks against the truth waves on the boat's track at the same stamp,
+  one-to-one by along-heading range within a gate.  TTI errors against the truth arrival time,
+  binned at 1, 2, 3, 5, 10 s, each median with a 95 % bootstrap interval that resamples whole
+  waves (a wave's samples in consecutive frames are not independent), coverage, and the
+  constant-velocity floor (what exact range and speed would miss by); height error, phantom
+  tracks, id switches.
+* By input: the detector run here on the recorded disparity, confidence and grey image.
+* Pooling (:func:`evaluate_runs`): counts summed, TTI samples binned together, ids kept per run.
 
-* Truth crests.  The simulator's ``TruthCrest`` pieces: the visible upper edge of each crest in
-  the left image (its silhouette where it hides water, else its ridge), only where both cameras see
-  it, split into straight pieces within 1 px (see ``sim/render.py``); ``height`` is the crest's
-  prominence along the line of sight.  A crest is *scored* when it lies within ``max_range_m``, is
-  at least ``min_height_m`` high (0.1 m: the issue's smallest waves) and its piece is at least
-  ``min_truth_length_px`` long; smaller real crests are kept as "don't care".
-* Line match.  A detection matches a truth crest (u1, v1, u2, v2) when (a) the axial angle between
-  the two segments is <= ``max_angle_deg`` (5 deg), (b) they overlap along the truth line: the
-  detection's endpoints projected onto the truth segment cover at least ``min_overlap`` (0.5)
-  of the shorter of the two segments, and (c) the mean perpendicular distance to the (infinite)
-  truth line of the detection's points at the two ends of that overlap is <= ``max_dist_px``
-  (3 px).  Matching is many-to-many: a curved crest is several collinear truth pieces that the
-  detector may rightly report as one line, so a detection is a true positive if it matches any
-  scored truth crest and a scored truth crest is found if any detection matches it.
-* Effective range.  Only scored crests count for recall.  A detection matching only unscored
-  crests (beyond the range, or small: ``n_matched_small_crest``, also reported as
-  ``precision_counting_small_crests_false``) is ignored (neither true nor false); an unmatched
-  detection is a false positive if its midpoint lies on the sea plane nearer than ``max_range_m``,
-  measured with the truth horizon (exact attitude) and the camera height over the water estimated
-  in the same frame from the truth crests (R tan(depression) + crest elevation, median); otherwise
-  it is ignored.  ``precision`` = TP / (TP + FP), ``recall`` = found / scored truth crests,
-  pooled over all frames.
-* Range error: |range_line - range_truth| / range_truth for each detection matched to an
-  in-range crest (the closest matching crest), median (``range_rel_error_median``) and the
-  signed median (bias, positive = detection too far).
-* Track <-> truth wave association, per ``/waves/tracks`` message and the ``/truth/waves`` of the
-  same stamp: confirmed tracks vs truth waves (waves on the boat's track; their range is along
-  the heading), cost |range_track cos(bearing_track) - range_truth| (a crest seen off-axis at
-  bearing b is range / cos b away), gate max(``assoc_gate_m``, ``assoc_gate_rel`` range_truth),
-  one-to-one (Hungarian).
-* Time to impact: for associated pairs whose truth wave arrives (finite TTI), the sample
-  |TTI_track - TTI_truth| is binned at TTI_truth = 1, 2, 3, 5, 10 s (+-0.25 s); median and 90th
-  percentile per bin, null where the scene has no such samples.  TTI_truth is the simulator's
-  arrival time minus now (the crest's real future, not range / speed now).
-* ``tti_abs_error_median_all_s``: the same error over every such sample, binned or not.
-* Interval (``tti_abs_error_median_ci95_s``): per TTI bin, a 95 % bootstrap interval of that
-  median that resamples whole truth waves (a wave's samples in consecutive frames are not
-  independent), 2000 resamples with a fixed seed; ``n_tti_waves`` counts the waves in the bin.  A
-  bin of a few waves gives a wide interval: two medians whose intervals overlap are not shown to
-  differ.  A bin of a single wave has no interval (null).
-* Coverage (``tti_coverage``): per TTI bin, the share of arriving truth waves at least
-  ``min_height_m`` high (one sample per wave and frame) that a confirmed track is associated with.
-  The TTI errors above come only from waves a confirmed track is associated with (of any height).
-* Constant-velocity floor (``tti_cv_floor``): the same bins for the truth alone, |truth range /
-  truth closing speed now - TTI_truth| over every arriving truth wave of every scored frame.  A
-  crest speeds up and slows down in its group, so even a tracker that knew the range and speed
-  exactly would be off by this much by extrapolating them; it is the reference for the track
-  error at long TTI.
-* Chance level (``lines_shifted_control``): the graph's lines moved by twice ``max_dist_px`` up and
-  down, scored the same way.  Far away the crests lie a few px apart in the image, so a line off
-  its crest still matches another one there: where this control scores nearly as well as the
-  lines themselves, the line scores do not show that the detector finds the crests.  (Both
-  moved copies count: recall is their mean; a copy moved above the horizon is ignored, not false.)
-* Wave height: for associated pairs, the track's height (median of its last known line crest heights)
-  against the truth wave's trough-to-crest height, relative error (median of |.| and signed).
-* Phantom tracks (``n_confirmed_tracks_never_associated``): confirmed tracks never associated
-  with any truth wave.
-* Id switches: per truth wave, the time-ordered ids of its associated confirmed tracks; every
-  change of id counts one (a, a, b, b, a = 2).
-* By input: WaveLineDetector (parameters of the package's config/wave_lines.yaml) run here on
-  the recorded /stereo/disparity (+ confidence mask), /stereo/confidence and the grey left image,
-  with the recorded /horizon of the same stamp, each scored as above.
-* Pooling (``--bag``/``--input`` repeated, :func:`evaluate_runs`): every count above is summed
-  over the runs' frames and every TTI sample goes into the same bins; a run's truth wave and
-  track ids are its own (id switches are summed, the bootstrap resamples the waves of all runs,
-  a wave of one run being another wave than the same id in the next).  ``runs`` gives each run's
-  camera, detector camera height, estimated camera height and repeated stamps; at the top level
-  ``camera`` and ``detector_camera_height_m`` are a run's value if all runs agree ("differs
-  between runs" and null otherwise), ``camera_height_estimated_m`` is the median over all frames.
-  ``by_input`` pools the runs that recorded the detector's inputs.
+Every definition in full: docs/waves.md#evaluation.
 """
 
 from __future__ import annotations
@@ -214,7 +156,7 @@ def is_match(det: Segment, truth: Segment, params: EvalParams) -> tuple[bool, fl
 
 @dataclass
 class LineScores:
-    """Pooled detection counts over frames (see the module docstring)."""
+    """Pooled detection counts over frames (definitions: docs/waves.md#evaluation)."""
 
     params: EvalParams = field(default_factory=EvalParams)
     tp: int = 0
@@ -349,7 +291,7 @@ class LineScores:
 
 # --------------------------------------------------------------------------- tracks
 def associate(tracks: Sequence[Track], waves: Sequence[Wave], params: EvalParams) -> list[tuple[Track, Wave]]:
-    """One-to-one pairs (confirmed track, truth wave) by along-heading range (module docstring)."""
+    """One-to-one pairs (confirmed track, truth wave) by along-heading range (docs/waves.md#evaluation)."""
     from scipy.optimize import linear_sum_assignment
 
     trk = [t for t in tracks if t.confirmed and math.isfinite(t.range)]
@@ -424,7 +366,7 @@ def median_ci_by_cluster(
 def cv_floor(frames: Iterable[Iterable], half_width: float = 0.25) -> dict:
     """TTI error of constant-velocity extrapolation of the truth itself: per TTI bin,
     {"median_s", "p90_s", "n"} of |range / closing_speed - time_to_impact| over the arriving,
-    approaching TruthWave messages of all frames (see the module docstring)."""
+    approaching TruthWave messages of all frames (docs/waves.md#evaluation)."""
     truth, err = [], []
     for waves in frames:
         for w in waves:
@@ -437,7 +379,7 @@ def cv_floor(frames: Iterable[Iterable], half_width: float = 0.25) -> dict:
 
 @dataclass
 class TrackScores:
-    """Pooled track metrics over frames (see the module docstring)."""
+    """Pooled track metrics over frames (definitions: docs/waves.md#evaluation)."""
 
     params: EvalParams = field(default_factory=EvalParams)
     n_frames: int = 0

@@ -1,16 +1,13 @@
 """Compiled stages of the wave-line detector: the disparity edge map, the refit of Hough segments
 to edge pixels, collinear merge and growth, the disparity read under a line and the crest's height
-in front of it.  Plain numba, no
-OpenCV and no ROS.
+in front of it.  Plain numba, no OpenCV and no ROS.
 
 Points are edge-pixel positions (N x 2, float64, columns u and v in px) sorted by v, as
 ``np.nonzero`` of an edge map returns them.  A segment is a row of ``SEG_FIELDS`` floats plus the
 ascending indices (into the points) of the edge pixels it was fitted to.
 
-Why compiled: a rendered sea frame gives ~50 Hough segments and several hundred merge attempts,
-each a small fit of up to ~1300 pixels; in numpy the per-call overhead dominated (30 frames of
-a 30 s scene at 0.5 m: refit + merge + grow 18.9 ms per frame in numpy, 2.4 ms compiled, with
-the same lines).
+Why compiled: a rendered sea frame gives tens of Hough segments and hundreds of merge attempts,
+each a small fit; in numpy the per-call overhead dominated (docs/waves.md#compiled-stages).
 """
 
 from __future__ import annotations

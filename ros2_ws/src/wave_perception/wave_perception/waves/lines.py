@@ -1,120 +1,27 @@
 """Wave-crest lines from a stereo disparity map (or its confidence map, or the grey image).
 
-Seed 001, Sections 2.4 and 4: seen from a low camera, a wave crest hides the water behind it from
-one of the two cameras, so the disparity map has an occlusion "black hole" (invalid disparity)
-right behind (above, in the image) every significant crest, and a near-to-far disparity jump
-where the water behind is still matched.  The crest is the lower (near) boundary of such a hole.
-A Hough transform finds these boundaries as straight lines; the hole's area ranks the waves
-(small / medium / large relative to the recent holes); deep-water crests run nearly parallel, so
-lines far from the tracked dominant direction are rejected.
+Seed 001: seen from a low camera, a wave crest hides the water behind it from one of the two
+cameras, so the disparity map has an occlusion hole (invalid disparity) just above every
+significant crest in the image, or a near-to-far disparity jump where the water behind is still
+matched.  The crest is the lower boundary of the hole or jump.  :meth:`WaveLineDetector.detect`:
 
-Pipeline of :meth:`WaveLineDetector.detect`:
+1. edge map below the horizon: hole and jump edges (``disparity``), or Canny on the confidence map
+   (where confidence rises downwards) or on the grey image (``confidence``, ``rgb``);
+2. Hough segments refitted by total least squares to their edge pixels, collinear ones merged and
+   grown over their edge runs (compiled: :mod:`line_segments`);
+3. horizon filter; direction filter against the tracked dominant direction (deep-water crests run
+   nearly parallel; angles from the horizon's normal, so camera roll is not a new wave direction);
+4. per line: range and bearing on the sea plane, hole area and size class (relative to the recent
+   holes), crest height above the trough in front, score.  Lines shorter than
+   ``min_crest_length_m`` on the sea are dropped: near the camera 30 px are a few cm of water.
 
-1. edge map, by source:
-   * ``disparity``: invalid = NaN / <= 0 / masked / low confidence.  Holes = 8-connected invalid
-     regions below the horizon of at least ``hole_min_area`` px^2 (without a horizon: not touching
-     the image top, which is the sky; ``drop_holes_touching_horizon`` also drops regions reaching
-     the horizon, the unmatched far field).
-     Edge pixels = valid pixels with a hole pixel directly above them, plus valid pixels whose
-     disparity exceeds the one directly above by more than ``max(jump_min_px, jump_rel * d)``
-     (near crest below, far water above).  With ``ridge_prominence_m`` > 0, also the crests that
-     hide nothing (near ones, seen from above): the surface elevation up to a constant,
-     -f B cos(pitch) (v - v_horizon) / (f_y d), averaged over 2 ``ridge_smooth_px`` + 1 columns,
-     has along each column maxima standing that far above a trough in front and one beyond
-     (:func:`line_segments.elevation_ridges`).  Off by default: on fifteen 30 s scenes at 0.5 m,
-     0.08 m raised recall from 0.783 to 0.816 at the same precision (0.924 / 0.923) but the median
-     TTI error at 2 s rose from 0.22 s (95 % interval 0.18-0.36) to 0.41 s (0.31-0.52), and it
-     costs 1.3 ms per frame.
-     ``jump_over_sea_gradient`` measures each jump beyond a flat sea's own row-to-row growth
-     d / (v - v_horizon), which alone passes ``jump_rel`` x d beyond about 18 m at 0.5 m.  Off by
-     default: it removed every confirmed phantom track on a calm 20 s scene (Hs 2 cm: 7 -> 0), but
-     on seven 30 s scenes, over jump_min_px 0.1-0.2 and jump_rel 0.04-0.08, precision / recall
-     went from 0.923 / 0.776 to 0.87-0.96 / 0.62-0.78 and the median TTI error at 2 s rose from
-     0.22 s to 0.36-0.51 s.
-   * ``confidence``: Canny on the 8-bit confidence map, keeping only edges where the confidence
-     increases downwards (the lower boundary of a low-confidence region); holes = connected
-     regions with confidence < ``confidence_threshold``.
-   * ``rgb``: Canny on the blurred grey image (no sign rule: a crest can be brighter or darker
-     than the water behind it); no holes, so no size class.
-   With a horizon, only the rows below it are processed (the crop shifts cy; output rows are
-   full-image rows), and with ``max_range_m`` only those below the image of a circle of that
-   radius on the sea.
-2. Hough (``standard``: cv2.HoughLines + extraction of the longest gap-limited run of edge pixels
-   along each line; ``probabilistic``: cv2.HoughLinesP, the ``max_hough_lines`` longest), then a
-   total-least-squares refit of each segment to the edge pixels within ``fit_band_px`` (sub-pixel
-   position and angle).  Steps 2 (after the Hough) and 3 are compiled (:mod:`line_segments`).
-3. Merge of collinear segments (angle, perpendicular offset and along-line gap tolerances,
-   repeated until stable), growth of each segment over the whole edge run it lies in, merge again.
-4. Horizon filter: a line with an endpoint above ``v = slope*u + intercept + horizon_margin_px``
-   is dropped.  Without a horizon, every line is kept and ``horizon_used`` is False.
-5. Direction filter against the tracked dominant direction (axial angles, i.e. doubled-angle
-   circular statistics; measured relative to the horizon's normal when a horizon is given so
-   that camera roll does not look like a change of wave direction).
-6. Per line: range and bearing on the sea plane, hole area, size class, crest height, score.
-   Range: where the disparity 2..6 px below (in front of) the line is valid, an affine fit of it
-   (a plane's disparity is affine in u, v) read ``disparity_read_px`` (1 px) below the line's
-   midpoint, triangulated (Z = f B / d) and made horizontal with the attitude; range_std =
-   Z^2 sigma_d / (f B).  Read on the line itself (the crest's boundary with the water or hole
-   above), the fit put matched lines 4-5 % too far on the 12 cm rig (7 % at 15-20 m): the matcher's
-   window carries the far side's lower disparity into the rows next to the boundary, and the
-   simulator's exact disparity still reads 2 % far there.  Fifteen 30 s scenes at 0.5 m, offline:
-   the signed median range error 0-20 m went from +4-7 % to 0-2.5 %, the share of 2 s waves a track
-   reports from 0.30 to 0.56 (0.28 -> 0.29 s median error, its interval 0.22-0.38 -> 0.23-0.34 s;
-   on the samples both report, 0.27 -> 0.23 s), but the 3 s median from 0.59 to 1.05 s (coverage
-   0.12 -> 0.22; 0.68 -> 0.70 s on common samples) and id switches from 94 to 160; the wide
-   rig's median at 5 s from 0.61 to 0.53 s (coverage 0.52 -> 0.59), at 2 s from 0.59 to 0.66 s.
-   On an exact disparity map (no matcher) read at 0.
-   The band (``disparity_band_px``, 2-6 px; these numbers with the fit read on the line) trades
-   the TTI coverage of the 12 cm rig against its accuracy at 3 s and the wide rig's at 5 s:
-   4-12 px brought the lines' range bias from +5 % to +3 % and the share of 2 s waves a track
-   reports from about 0.3 to about 0.8 (fifteen 30 s scenes at 0.5 m, in two pools of 7 and 8:
-   0.28 / 0.33 -> 0.79 / 0.84; median error at 2 s 0.37 / 0.21 -> 0.30 / 0.31 s) but the median
-   at 3 s from 0.55 / 0.56 s to 0.92 / 1.32 s, and
-   the wide rig's at 5 s from 0.61 to 1.35 s.
-   Otherwise h / tan(depression) of the line's midpoint, range_std from the line's and the
-   horizon's pixel uncertainty and the camera-height uncertainty.  A crest top stands above the
-   mean water plane, so the horizon range of a crest of height H is biased far by ~ R H / h.
-   Crest height (with a disparity map): the pixels of up to ``crest_height_rows`` rows below the
-   line are triangulated to their elevation; row by row, the median along the line gives a profile
-   across the crest, and the height is its top minus its lowest row within
-   ``crest_height_window_m`` in front (:func:`line_segments.crest_height`; NaN without the crest's
-   rows or two rows in front of them; a trough out of view leaves a lower bound).  A ray-marched
-   20 cm swell read at 18 m gives 0.199 m.  On simulated seas (0.5 m, Hs 0.3 m; 3 scenes) the
-   lines matched to truth crests read a median 0.09-0.15 m (0-20 m) against those crests'
-   0.21-0.28 m (the trough in front is partly hidden, the crest's top along the line is not
-   straight), a calm sea (Hs 2 cm) 0.016-0.019 m (p90 0.025-0.036 m).  ``min_crest_height_m``
-   drops lines known lower; off by default: per line the two overlap (15 scenes, the kernel's
-   first version: 0.03 m gave precision 0.948 against 0.924, recall 0.754 against 0.783).  The
-   tracker instead leaves lines known lower than 6 cm out of its tracks (they are still published;
-   see wave_tracker).
-   Score = (fraction of the segment covered by edge pixels) x min(1, length /
-   score_full_length_px) x (1 - 0.5 deviation / direction_tol).
-   A line shorter than ``min_crest_length_m`` on the sea plane (px length x range / fx) is
-   dropped: near the camera a 30 px fragment is a few cm of water, not a wave's crest (simulated
-   default sea, 14 m peak wavelength, 30 s scene: 1.5 m raised precision from 0.72 to 0.88 for 3
-   points of recall; with the lower jump and gap settings that win recall back, 2 m instead of
-   1.5 m gave precision 0.87 against 0.84 for 1 point of recall; with sub-pixel equalised
-   disparity, three 30 s scenes at 0.5 m, 3 m against 2 m: precision 0.929 against 0.890, recall
-   0.782 against 0.793, the same TTI errors; at 0.2 m 0.71 / 0.78 against 0.60 / 0.79, at 1 m
-   0.91 / 0.46 against 0.90 / 0.47).
-
-Image coordinates: pixels of the rectified left image, origin at the centre of the top-left
-pixel, u right, v down.  Hough convention (OpenCV): the line is u*cos(theta) + v*sin(theta) = rho,
-theta is the angle of the line's normal from +u towards +v, in [0, pi); rho may be negative.
-
-Sea-plane geometry (exact, no small-angle approximation).  The camera attitude is (roll, pitch)
-with the conventions of ``horizon_imu.horizon.attitude_from_line``: pitch positive = optical axis
-above the horizontal, roll positive = the camera's right side down.  A pixel ray
-r = ((u-cx)/fx, (v-cy)/fy, 1) in the optical frame (x right, y down, z forward) is rotated into a
-levelled REP-103 frame L (x forward horizontal, y left, z up, origin at the camera):
-D = Ry(-pitch) Rx(roll) M r with M = optical->FLU axes.  The depression below the horizon is
-delta = atan2(-Dz, hypot(Dx, Dy)); a ray with delta > 0 meets the mean water plane (at z = -h,
-h = camera_height + heave) at horizontal range h / tan(delta) and bearing atan2(Dy, Dx)
-(0 = ahead, positive to port).  With a horizon line the attitude is computed from that line
-(``attitude_from_horizon``), so delta is the exact angle of the ray below the imaged horizon and
-the boat's pitch and roll cancel.  The dip of the visible horizon (acos(R/(R+h)), 0.045 deg at
-h = 2 m) is neglected, as in the horizon module.  base_link is assumed aligned with the camera
-(no yaw offset; ranges are from the camera).
+Range: an affine fit of the disparity 2-6 px below (in front of) the line, read 1 px below it (the
+rows at the boundary carry the far side's lower disparity); without disparity h / tan(depression).
+Off by default, each for a measured cost: ridges of crests that hide nothing, jumps measured over
+the sea's own gradient, ``max_range_m``, ``min_crest_height_m``.  Pixels: rectified left image,
+u right, v down; Hough as OpenCV (u cos theta + v sin theta = rho, theta in [0, pi)).  Ranges in m
+from the camera on the mean water plane, bearings in rad (base_link, 0 ahead, + port); attitude
+and sea-plane geometry: :mod:`wave_perception.geometry.sea_plane`.  Measurements: docs/waves.md.
 """
 
 from __future__ import annotations
@@ -195,19 +102,17 @@ class WaveLineParams:
     # --- holes and edges
     confidence_threshold: float = 0.2  # confidence below this = invalid / low-confidence hole
     hole_min_area: int = 30  # px^2, smaller invalid regions are matcher noise
-    drop_holes_touching_horizon: bool = False  # with a horizon: also drop invalid regions that
-    #   reach it (the unmatched far field). Off by default: on simulated low-angle scenes the
-    #   crest shadows near the horizon join that region (precision/recall 0.06/0.02 -> 0.25/0.12,
-    #   vertical rig). Without a horizon, regions touching the image top (sky) are always dropped.
+    drop_holes_touching_horizon: bool = False  # with a horizon: also drop invalid regions that reach it (far field)
+    #   (off: near the horizon the crest shadows join that region, docs/waves.md#holes-that-reach-the-horizon;
+    #   without a horizon, regions touching the image top, the sky, are always dropped)
     jump_min_px: float = 0.2  # px, minimum near-to-far disparity step (0 disables jumps)
     jump_rel: float = 0.08  # step must also exceed this fraction of the near disparity
-    #   (with the matcher's sub-pixel equalisation; 30 s scene at 0.5 m: 0.1 gave precision /
-    #   recall 0.92 / 0.77, 0.08 0.89 / 0.81, 0.065 0.83 / 0.84; at 1 m 0.97 / 0.34, 0.90 / 0.47,
-    #   0.78 / 0.52)
+    #   (set for the matcher's sub-pixel equalisation: docs/waves.md#jump-thresholds)
     jump_over_sea_gradient: bool = False  # measure the step beyond a flat sea's own row-to-row growth
+    #   (off: it costs recall and TTI on wavy seas, docs/waves.md#jump-over-the-sea-gradient)
     ridge_prominence_m: float = 0.0  # m, disparity source: mark crest ridges this prominent (0 = off)
     #   (elevation maxima standing this far above the troughs on both sides along a column: crests
-    #   that hide no water)
+    #   that hide no water; off: its lines cost the 2 s TTI, docs/waves.md#ridges)
     ridge_smooth_px: int = 4  # px, half-width of the horizontal average of the elevation for ridges
     ridge_max_gap_px: int = 3  # px, invalid rows a ridge's column profile may skip
     blur_sigma: float = 1.0  # px, Gaussian blur before Canny (confidence / rgb)
@@ -230,17 +135,16 @@ class WaveLineParams:
     merge_gap_px: float = 40.0  # along-line gap between the segments
     max_lines: int = 30
     max_range_m: float = 0.0  # m, with a horizon: water farther than this on the sea plane is not searched; 0 = all
-    #   (a speed option, off by default: 30 m took a 30 s scene's frames from 27.6 to 21.2 ms per
-    #   frame with the numpy segment stages, but only from 8.4 to 7.4 ms with the compiled ones;
-    #   on three 30 s scenes the lines within 30 m were the same but the median TTI error at 2 s
-    #   moved from 0.18 to 0.40 s, within what small changes do to it on 90 s of scenes)
+    #   (a speed option, off: with the compiled stages it saves little, docs/waves.md#max-range)
     min_crest_length_m: float = 3.0  # m, shortest line on the sea plane (px length x range / fx); 0 = off
-    #   (about 1/5 of the dominant wavelength, 14 m at Tp 3 s)
+    #   (about 1/5 of the dominant wavelength, 14 m at Tp 3 s; docs/waves.md#min-crest-length)
     # --- crest height (from the disparity in front of the line)
     crest_height_window_m: float = 7.0  # m, the trough is sought this far in front of the crest
     #   (about half the dominant wavelength, 14 m at Tp 3 s)
     crest_height_rows: int = 96  # px, at most this many rows below the line are read
     min_crest_height_m: float = 0.0  # m, lines whose crest height is known and lower are dropped; 0 = off
+    #   (off: it costs recall, per line the heights of low and scored crests overlap; the tracker
+    #   leaves low lines out instead, docs/waves.md#crest-height)
     # --- horizon
     horizon_margin_px: float = 2.0  # lines must lie this far below the horizon
     # --- direction filter
@@ -261,12 +165,10 @@ class WaveLineParams:
         2.0,
         6.0,
     )  # px, two floats: the band of rows below the line whose disparity ranges it
+    #   (a wider band trades accuracy at 3-5 s for coverage at 2 s: docs/waves.md#disparity-band-and-read-offset)
     disparity_read_px: float = 1.0  # px, the band's disparity fit is read this far below the line
-    #   (the line sits on the boundary between the crest and the water or hole above it; read
-    #   there, the fit put matched lines 4-5 % too far at 0-15 m and 7 % at 15-20 m: the rows
-    #   next to the boundary carry the far side's lower disparity. Fifteen 30 s scenes at 0.5 m,
-    #   offline: 0 / 0.5 / 1 / 2 px gave a signed median range error at 10-15 m of +4.6 / +2.3 /
-    #   0.0 / -4.3 %)
+    #   (the rows next to the line carry the far side's lower disparity: read on the line, ranges
+    #   come out too far; docs/waves.md#disparity-band-and-read-offset)
     disparity_min_samples: int = 5
     disparity_std_px: float = 0.3  # px, 1-sigma disparity noise
     line_std_px: float = 1.0  # px, 1-sigma crest position along v
@@ -891,7 +793,7 @@ def synthetic_sea_disparity(
 def warm_up(params: WaveLineParams | None = None) -> float:
     """Compile (or load from numba's on-disk cache) the detector's kernels by running it on a
     synthetic frame with these parameters, in both Hough modes; returns the time taken (s).
-    About 15 s on the 2-core machine when nothing is cached, under 1 s when it is."""
+    Seconds when nothing is cached, well under one when it is (docs/waves.md#compiled-stages)."""
     t0 = time.perf_counter()
     cam = CameraModel(fx=500.0, fy=500.0, cx=320.0, cy=180.0, baseline=0.12, camera_height=1.0)
     d = synthetic_sea_disparity()

@@ -1,88 +1,27 @@
 """Kalman tracking of wave crests and time to impact (seed 001, Section 3).
 
-Each wave is a 1-D constant-velocity Kalman filter (filterpy.kalman.KalmanFilter) with state
-x = [range r (m), closing speed c (m/s, positive = approaching)], so r(t + dt) = r(t) - c dt.
-Process noise: the closing speed is a random walk driven by white acceleration noise of spectral
-density q = ``accel_psd`` (m^2/s^3), giving the discretised
-Q = q [[dt^3/3, -dt^2/2], [-dt^2/2, dt]] (the sign because r falls when c grows).  Deep-water
-crests move at the phase speed c = g T / (2 pi) (4.7 m/s at T = 3 s) on average, but an individual
-crest speeds up and slows down as it runs through its wave group (simulator truth, Tp 3 s: 3.9-5.9
-m/s): q = 2 m^2/s^3 lets the speed drift by ~1.4 m/s in 1 s (q = 0.5: the same median TTI error
-at 2 s, 0.30 s, but a p90 of 7 s against 1 s, from tracks whose early speed could not recover).
-Measurement: the line's range, with a std of a fraction of the range ('fraction', default) or
-the line's own range_std ('line'); H = [1, 0].  The line's range_std is the stereo precision of
-the water under the line (1-2 cm at 4 m for a 1.1 m rig), but where on the crest's face a line
-lands varies by much more from frame to frame, and the detector often reports several lines
-per crest: with 'line' a track followed those fragments (wide rig at 2 m: closing speeds half
-the truth, TTI error at 1 s 1.1 s; 'fraction' 0.3 s; 12 cm rig: p90 TTI error at 2 s 7.4 ->
-0.5 s, median unchanged 0.33 s).
+In: each frame's crest lines (range m, range_std m, bearing rad in base_link, size class, crest
+height m) and capture stamp (s).  Out: every track (range, closing speed, time to impact and their
+stds, bearing, height, age, hits) and the next impact.  Each wave is a 1-D constant-velocity Kalman
+filter (filterpy) with state range r (m) and closing speed c (m/s, positive = approaching):
+r(t + dt) = r(t) - c dt.  The speed is a random walk driven by white acceleration noise of density
+q = ``accel_psd`` (m^2/s^3), Q = q [[dt^3/3, -dt^2/2], [-dt^2/2, dt]]: a crest speeds up and slows
+down as it runs through its wave group.  The measurement is the line's range (H = [1, 0]) with a
+std of a fraction of the range: where a line lands on the crest's face varies far more from frame
+to frame than its stereo range_std says.
 
-Lines whose own range_std is more than ``max_range_rel_std`` (15 %) of their range are not
-tracked: beyond the rig's stereo range (12 cm rig: ~25 m) a line's range jumps by metres from frame
-to frame, and tracks born there stole the crest's lines as it came closer.  Four simulated 0.5 m
-scenes, 102 s: id switches 107 -> 53 (fewer on every scene), median TTI error at 2 s 0.29 -> 0.18 s
-(p90 0.70 -> 1.28 s, 71 -> 72 samples from ~14 waves: the medians are uncertain; 0.12 gave 0.31 s,
-0.2 0.41 s); samples at 3 s 23 -> 8.  The 1.1 m rig's lines stay below 4 % out to 50 m.
-
-Lines whose crest height is known and below ``min_line_height_m`` (6 cm) are not tracked either
-(they stay on /waves/lines); a line without a height (no disparity in front of it) is kept.  A calm
-sea's ripples are real crests but no threat, and on a 0.5 m sea the small crests riding on a wave's
-back, 1-2 m behind its crest, gave lines that pulled the wave's track back and forth between the
-two (tracks "wandering" for seconds at a closing speed near 0).  The line heights are low readings
-of their crests' (a median 0.09-0.15 m for 0.21-0.28 m crests, wave_lines), so the lines of the
-smallest waves that are scored (0.1 m) may read below 6 cm and be left out: the threshold comes
-from the sweep below, not from that scale.  Those waves are still reported more often than before,
-not less (offline, share of the truth waves 0.1-0.15 m high at TTI 1-5 s a confirmed track reports:
-0.35 -> 0.39; 0.15-0.2 m 0.34 -> 0.36, 0.2-0.3 m 0.38 -> 0.44).  Against the earlier rule (a track
-whose median line height was below 5 cm was not confirmed), through the graph (``./wave run``, one
-pooled ``./wave eval waves``), fifteen 30 s scenes (12 cm rig at 0.5 m, Hs 0.3 m): median TTI error
-at 2 s 0.27 -> 0.30 s (95 % interval 0.23-0.32 -> 0.25-0.36 s) with the share of the 2 s waves a
-track reports 0.55 -> 0.68 (offline, on the samples both rules report: 0.29 -> 0.28 s; the newly
-reported samples are harder ones, 0.36 s); at 3 s 0.97 -> 0.63 s (share 0.23 -> 0.35); id switches
-152 -> 136; confirmed tracks never near a truth wave 233 -> 201.  Wide rig (1.1 m at 2 m, four
-60 s scenes): at 5 s 0.53 -> 0.53 s (share 0.59 -> 0.51, p90 1.7 -> 1.4 s), at 1 / 2 / 3 s
-0.37 / 0.66 / 0.60 -> 0.36 / 0.70 / 0.57 s, id switches 243 -> 226.  Calm sea: no confirmed track either way.
-Offline, 0.05-0.08 m gave 0.27-0.31 s at 2 s and 0.38-0.57 s at 3 s; 0.04 m 0.69 s at 3 s.
-
-Each frame: predict every track to the frame's capture time, gate (Mahalanobis distance of the
-range innovation <= ``gate_sigmas`` and |innovation| <= ``gate_max_m`` and bearing difference
-<= ``bearing_gate_rad``), assign optimally (scipy.optimize.linear_sum_assignment on the negative
-log-likelihood y^2/S + log S + (db/sigma_b)^2), update, birth new tentative tracks from
-unassigned lines (except lines inside the gate of a track that was just updated: duplicates of
-one crest).
-
-Confirmation is a sequential likelihood-ratio test (the track score of Blackman & Popoli): each
-track carries L = log(P(data | wave) / P(data | clutter)).  A hit adds
-log(P_D) + log N(y; 0, S) + log N(db; 0, sigma_b^2) - log(lambda), a miss adds log(1 - P_D), with
-P_D = ``detection_prob`` and lambda = ``clutter_density`` (false lines per metre of range per
-radian of bearing per frame).  A tentative track is confirmed when L >= ``confirm_llr``, it has
-at least ``confirm_hits`` hits and its closing-speed std is below both ``confirm_speed_std`` and
-``confirm_speed_rel`` x max(|closing speed|, ``confirm_speed_floor``): a time to impact must mean
-something (on simulated 3-30 s scenes, without the relative test the median TTI error at 2 s was
-0.30 s with a p90 of 1.0 s and 29 id switches; with it 0.21 s, 0.93 s and 10, for 20 % fewer
-samples).  A tentative track is deleted when L < ``delete_llr``.  Random lines rarely fall near the
-predicted range and bearing, so their score falls while a wave's rises.  A
-confirmed track is deleted after more than ``max_misses`` consecutive misses.
-Ids count up from 1 and are never reused.  A frame whose stamp is not newer than the last one is
-dropped (counted in ``dropped_frames``); it never changes the state.
-
-Time to impact: TTI = r / c when c > 0, else +inf.  Its standard deviation by first-order
-propagation: J = [1/c, -r/c^2], var = J P J^T.
-
-Motion compensation (which frame the ranges live in).  Ranges are horizontal distances on the
-mean water plane in a levelled frame, so the boat's pitch and roll must not move a fixed wave:
-* 'horizon': the depression of the crest's pixel ray is measured from the detected horizon line
-  (camera attitude computed exactly from the line), so pitch and roll cancel; heave is not seen
-  by the horizon and is taken from the caller (0 if unknown).
-* 'imu': the pixel ray is rotated by the IMU attitude (roll, pitch of the camera; camera-IMU
-  alignment already applied) and the camera height is corrected by the heave.
-* 'none': the nominal (calm-sea) camera attitude is used; boat motion is not removed.
-:func:`image_point_to_range` implements all three; ``WaveLineDetector.detect`` applies the
-same reference to its lines (horizon='horizon' line; for 'imu' pass
-``horizon_from_attitude(roll, pitch, camera)`` and the heave).  Disparity ranges (slant distance
-from triangulation) need only the attitude to be made horizontal, and depend on it weakly.
-The tracker itself only labels its output with ``reference``: it tracks whatever ranges it gets.
-Ranges are from the camera; the bow offset (if the camera is not at the bow) is the caller's.
+Lines are not tracked (they stay on /waves/lines) when their range_std exceeds
+``max_range_rel_std`` of their range (beyond the rig's stereo range they jump by metres and steal
+the crest's track) or their known crest height is below ``min_line_height_m`` (ripples, and small
+crests on a wave's back that pull its track).  Each frame: predict to the capture time, gate
+(Mahalanobis range innovation, absolute cap, bearing), assign optimally (Hungarian on the negative
+log-likelihood), update, and start tentative tracks from unassigned lines that do not duplicate an
+updated track.  Confirmation: a sequential likelihood-ratio test (Blackman & Popoli) and a
+closing-speed certainty test, so that a time to impact means something.  TTI = r / c if c > 0,
+else +inf; its std by first-order propagation.  Ids count up from 1, never reused; a frame not
+newer than the last is dropped and counted.  Ranges are horizontal, from the camera, on the mean
+water plane of a levelled frame (``reference``: horizon, imu or none; :func:`image_point_to_range`);
+the tracker only labels its output with it.  Details and measurements: docs/waves.md#tracker.
 """
 
 from __future__ import annotations
@@ -535,16 +474,14 @@ class PredictionSchedule:
     """When to publish the tracks predicted between two frames, and to which stamp, so that a
     camera slower than ``min_rate_hz`` still gives tracks at that rate.
 
-    Integer nanoseconds throughout (stamps near 1.7e18 ns: float seconds would round them).
-    Predicted stamps are the last frame's capture stamp plus whole periods (1 / min_rate_hz), and
-    each is due once as much time has passed on the caller's clock since that frame arrived, so a
-    prediction keeps the frame's latency.  Stamps are kept before the next frame's: a period is
-    predicted only if it ends at least 5 % of the camera's frame interval (the median of the last
-    stamp differences) before the next frame is expected, or once that frame is half an interval
-    overdue (a dropped frame; if it still comes, later still, its stamp is earlier than the
-    predictions before it).  A camera at min_rate_hz or faster gets none.  Nothing is predicted
-    more than ``max_prediction_s`` past the last frame, nor before two frames have given an
-    interval.  min_rate_hz 0 turns predictions off."""
+    Integer ns throughout (stamps near 1.7e18 ns: float seconds would round them).  Predicted
+    stamps are the last frame's capture stamp plus whole periods (1 / min_rate_hz), each due as
+    long after that frame's arrival on the caller's clock, so a prediction keeps the frame's
+    latency.  A period is predicted only if it ends at least 5 % of the frame interval (median of
+    the recent stamp differences) before the next frame is expected, or once that frame is half an
+    interval overdue (dropped), so predicted stamps stay before the next frame's.  None past
+    ``max_prediction_s``, none before two frames, none for a camera at min_rate_hz or faster;
+    min_rate_hz 0 turns predictions off (docs/waves.md#predictions-between-frames)."""
 
     def __init__(self, min_rate_hz: float, max_prediction_s: float, history: int = 8):
         if not (

@@ -17,7 +17,6 @@ import time
 
 import foxglove
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import Image
@@ -28,7 +27,7 @@ from wave_perception.bag.bagio import workspace_typestore
 from wave_perception.operator.viz import colourise, draw_horizon, draw_lines, to_rgb
 from wave_perception.ros.images import array_to_image, image_to_array
 from wave_perception.ros.messages import import_message_type
-from wave_perception.ros.node import InputDrops, TopicDiscovery, run_node
+from wave_perception.ros.node import InputDrops, TopicDiscovery, declare_parameter, run_node
 from wave_perception.ros.qos import subscription_qos_for
 from wave_stereo_msgs.msg import HorizonLine, WaveLineArray
 
@@ -42,7 +41,7 @@ class FoxgloveBridgeNode(Node):
         super().__init__('foxglove_bridge', **node_kwargs)
 
         def d(name, default, text):
-            return self.declare_parameter(name, default, ParameterDescriptor(description=text)).value
+            return declare_parameter(self, name, default, text)
 
         host = d('host', '0.0.0.0', 'address to serve on (0.0.0.0 = every interface, e.g. the boat Wi-Fi)')
         port = d('port', 8765, 'TCP port of the Foxglove WebSocket (0 = any free port)')

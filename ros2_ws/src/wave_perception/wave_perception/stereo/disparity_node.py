@@ -15,7 +15,6 @@ import sys
 from collections import deque
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2, PointField
 from stereo_msgs.msg import DisparityImage
@@ -26,6 +25,7 @@ from wave_perception.ros.node import (
     AwaitingInfo,
     InputDrops,
     add_to_pair,
+    declare_parameter,
     declare_parameters_from,
     input_synchronizer,
     run_node,
@@ -63,7 +63,7 @@ class DisparityNode(Node):
         self.params = StereoParams(**values)  # ValueError on bad values: the node does not start
 
         def d(name, default, text):
-            return self.declare_parameter(name, default, ParameterDescriptor(description=text)).value
+            return declare_parameter(self, name, default, text)
 
         tolerance = d('sync_tolerance', 0.0, 's, largest left/right stamp difference paired (0 = exact)')
         queue = d('sync_queue_size', 5, 'unpaired images kept per camera (a replay keeps input_queue_depth)')

@@ -20,7 +20,6 @@ import time
 from collections import deque
 
 import numpy as np
-from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.node import Node
 from sensor_msgs.msg import CameraInfo, Image, Imu
 from stereo_msgs.msg import DisparityImage
@@ -29,7 +28,14 @@ from wave_perception import jit
 from wave_perception.geometry.sea_plane import CameraModel
 from wave_perception.ros.images import image_to_array, to_gray
 from wave_perception.ros.messages import stamp_ns
-from wave_perception.ros.node import InputDrops, add_to_pair, declare_parameters_from, input_synchronizer, run_node
+from wave_perception.ros.node import (
+    InputDrops,
+    add_to_pair,
+    declare_parameter,
+    declare_parameters_from,
+    input_synchronizer,
+    run_node,
+)
 from wave_perception.ros.qos import input_queue_depth, sensor_input_qos, stage_qos
 from wave_perception.stereo.matcher import StereoGeometry
 from wave_perception.waves.lines import WaveLineDetector, WaveLineParams, warm_up
@@ -66,7 +72,7 @@ class WaveLinesNode(Node):
         self.params.validate()
 
         def d(name, default, text):
-            return self.declare_parameter(name, default, ParameterDescriptor(description=text)).value
+            return declare_parameter(self, name, default, text)
 
         self.camera_height = d('camera_height', 0.5, 'm, optical centre of the left camera above mean water')
         self.nominal_roll = math.radians(d('nominal_roll_deg', 0.0, 'deg, camera roll on a calm sea'))

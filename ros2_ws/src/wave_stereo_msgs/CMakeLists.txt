@@ -48,6 +48,7 @@ rosidl_generate_interfaces(${PROJECT_NAME}
   "msg/TruthCrest.msg"
   "msg/TruthWave.msg"
   "msg/TruthWaveArray.msg"
+  "msg/TruthBow.msg"
   DEPENDENCIES builtin_interfaces std_msgs geometry_msgs
 )
 

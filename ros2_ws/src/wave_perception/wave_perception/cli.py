@@ -32,7 +32,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     'horizon-eval': ('horizon_imu.horizon_eval:main', 'horizon detector against ground truth (images + JSONL)'),
     'imu': ('horizon_imu.imu_cli:main', 'record /imu/data from a MAVLink link or a .tlog into a bag'),
     'bench': ('wave_perception.cli:bench_main', 'speed benchmarks: sim, stereo, waves, tank, soak'),
-    'eval': ('wave_perception.cli:eval_main', 'evaluations against simulator truth: stereo, waves'),
+    'eval': ('wave_perception.cli:eval_main', 'evaluations against simulator truth: stereo, waves, matrix'),
     'calibrate': ('wave_perception.cli:calibrate_main', 'calibrations: camera-imu, stereo, features, resolution'),
     'seastate': ('wave_perception.tank.cli:main', 'sea-state statistics of an elevation series (text file)'),
 }
@@ -41,6 +41,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
 EVALUATIONS: dict[str, tuple[str, str]] = {
     'stereo': ('wave_perception.stereo.eval:main', 'disparity and confidence against /truth/disparity'),
     'waves': ('wave_perception.waves.eval:main', 'wave lines, tracks and time to impact against /truth/waves'),
+    'matrix': ('wave_perception.operator.matrix:main', 'the default graph on a fixed list of seas, one row each'),
 }
 
 #: ./wave calibrate <what>

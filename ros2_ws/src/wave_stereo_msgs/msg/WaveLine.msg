@@ -34,3 +34,7 @@ float32 score              # dimensionless in [0, 1], detector confidence that t
 float32 crest_height       # m, the crest above the lowest water in front of it (within the detector's
                            #   crest_height_window_m, 7 m by default, from the disparity); NaN if unknown.
                            #   A producer that does not estimate it must set NaN: 0 is a known flat crest.
+float32 track_range        # m, along the heading from the camera to where the crest line, extended,
+                           #   crosses the boat's track (the crest's impact distance); NaN if unknown or
+                           #   the crest runs within 30 deg of the heading. Producers that do not compute
+                           #   it must set NaN.

@@ -19,7 +19,7 @@ from wave_perception.ros.images import image_to_array
 from wave_perception.sim.imu import ImuParams
 from wave_perception.sim.sea import SeaScenario, SeaSimulation
 from wave_perception.sim.sea_bag import write_sea_bag
-from wave_stereo_msgs.msg import HorizonLine, TruthWaveArray
+from wave_stereo_msgs.msg import HorizonLine, TruthBow, TruthWaveArray
 
 SCENE = dict(hs=0.3, tp=3.0, width=320, height=180, duration=0.6, rate_hz=10.0, seed=3, camera_height=0.5)
 IMU = ImuParams(mount_roll_deg=1.5, mount_pitch_deg=-2.0, clock_offset_s=0.035, seed=9)
@@ -45,6 +45,7 @@ def _messages(bag: Path) -> dict[str, list]:
         '/truth/attitude': Vector3Stamped,
         '/truth/horizon': HorizonLine,
         '/truth/camera_imu': Vector3Stamped,
+        '/truth/bow': TruthBow,
     }
     out: dict[str, list] = {t: [] for t in types}
     reader = open_bag(bag)
@@ -69,6 +70,25 @@ def test_every_topic_is_there_with_one_message_per_frame(bag):
         assert topics[name].count == n, name
     assert topics['/imu/data'].count == pytest.approx(0.6 * 50, abs=1)
     assert topics['/stereo/left/image_raw'].qos[0].reliability.name == 'BEST_EFFORT'
+
+
+def test_bow_truth_is_the_sea_surface_at_the_bow_at_50_hz(bag):
+    """/truth/bow comes from the sea's physics: the surface elevation at the bow's position, the bow
+    half a boat length ahead of base_link, sampled every 20 ms over the scene."""
+    msgs = _messages(bag)['/truth/bow']
+    assert len(msgs) == pytest.approx(0.6 * 50, abs=1)
+    stamps = np.array([t for t, _ in msgs], np.int64)
+    assert np.all(np.diff(stamps) == 20_000_000)
+    assert stamps[0] == SeaScenario(**SCENE).start_stamp_ns
+    sim = SeaSimulation(SeaScenario(**SCENE))
+    for t_ns, m in msgs[::7]:
+        t = (t_ns - sim.scenario.start_stamp_ns) / 1e9
+        s = sim.boat.state(np.array(t))
+        half = sim.scenario.boat_length / 2.0
+        x, y = float(s.x) + half * math.cos(float(s.yaw)), float(s.y) + half * math.sin(float(s.yaw))
+        assert (m.position.x, m.position.y) == pytest.approx((x, y), abs=1e-9)
+        assert m.elevation == pytest.approx(float(sim.surface.elevation(x, y, t)), abs=1e-5)
+        assert m.heave == pytest.approx(float(s.heave), abs=1e-5) and m.header.frame_id == 'world'
 
 
 def test_camera_info_and_truth_agree(bag):

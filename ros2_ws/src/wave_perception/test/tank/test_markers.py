@@ -17,6 +17,7 @@ import math
 import numpy as np
 import pytest
 
+from wave_perception.seastate import analyse_series  # noqa: E402
 from wave_perception.sim.tank import TankScenario, TankSimulation, wavenumber  # noqa: E402
 from wave_perception.tank.markers import (
     STATUS_INTERPOLATED,
@@ -29,7 +30,6 @@ from wave_perception.tank.markers import (
     triangulate_rectified,
     wlss_resolution,
 )
-from wave_perception.tank.seastate import analyse_series  # noqa: E402
 
 M5 = 4  # index of the marker nearest the probe
 

@@ -1,4 +1,4 @@
-"""Tests of wave_perception.tank.seastate and its command line (tank.cli) against known truth:
+"""Tests of wave_perception.seastate and its command line (tank.cli) against known truth:
 WAFO's published numbers for sea.dat, sines and JONSWAP series synthesised
 from a known spectrum."""
 
@@ -9,8 +9,8 @@ import os
 import numpy as np
 import pytest
 
+from wave_perception import seastate as ss  # noqa: E402
 from wave_perception.tank import cli as cli  # noqa: E402
-from wave_perception.tank import seastate as ss  # noqa: E402
 from wave_perception.tank.bench import seastate_benchmark
 
 SEA_DAT = os.path.join(os.environ['WAVE_SHARED'], 'data', 'sea_elevation', 'sea.dat')

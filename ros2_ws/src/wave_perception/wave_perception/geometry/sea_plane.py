@@ -19,6 +19,7 @@ the camera). Image coordinates: rectified left image, u right, v down, px.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass
 
 import numpy as np
@@ -154,3 +155,91 @@ def range_from_disparity(u, v, d, camera: CameraModel, roll: float, pitch: float
         z = np.where(d > 0, camera.disparity_focal * camera.baseline / d, np.nan)
     p = _level_rays(u, v, camera, roll, pitch) * z[..., None]
     return np.hypot(p[..., 0], p[..., 1]), np.arctan2(p[..., 1], p[..., 0])
+
+
+# --------------------------------------------------------------------------- the sea plane in a disparity map
+def _grid(shape: tuple[int, int], step: int, v_from: float = 0.0) -> tuple[np.ndarray, np.ndarray]:
+    """Pixel centres (u, v) of every step-th pixel from row v_from down."""
+    h, w = shape
+    v0 = int(min(max(math.ceil(v_from), 0), h))
+    vv, uu = np.mgrid[v0:h:step, 0:w:step]
+    return uu.ravel().astype(np.float64), vv.ravel().astype(np.float64)
+
+
+def camera_height_from_disparity(
+    disparity: np.ndarray,
+    camera: CameraModel,
+    roll: float,
+    pitch: float,
+    step: int = 4,
+    min_disparity_px: float = 1.0,
+) -> float:
+    """m, the height above the mean water plane that the frame's disparity puts the camera at; NaN if
+    fewer than 100 water pixels.
+
+    On the plane z = -h of the levelled frame a pixel ray D (optical z component 1) meets the water at
+    depth Z = -h / D_z, so d = -f B D_z / h and each valid pixel below the horizon gives
+    h = -f B D_z / d. The median over every step-th pixel: waves put the visible water a little above
+    the mean plane (its troughs are hidden), and a crest pixel reads low.
+    """
+    d = np.asarray(disparity, np.float64)
+    u, v = _grid(d.shape, step)
+    dz = _level_rays(u, v, camera, roll, pitch)[:, 2]
+    dv = d[v.astype(int), u.astype(int)]
+    ok = np.isfinite(dv) & (dv >= min_disparity_px) & (dz < -1e-3)
+    if ok.sum() < 100:
+        return math.nan
+    return float(np.median(-camera.disparity_focal * camera.baseline * dz[ok] / dv[ok]))
+
+
+def fit_sea_plane_disparity(
+    disparity: np.ndarray, step: int = 4, max_disparity_px: float = math.inf, iterations: int = 4
+) -> tuple[float, float, float] | None:
+    """(a, b, c) px of d = a u + b v + c, the disparity of the sea plane fitted robustly to a map's
+    valid pixels below max_disparity_px; None if fewer than 100 of them.
+
+    A plane's disparity is affine in the pixel: d = -(f B / h) n . K^-1 (u, v, 1), n its up normal
+    in the optical frame. Least squares, then each iteration keeps the pixels within 2.5 robust
+    sigmas of the fit (crests stand above it, mismatches anywhere).
+    """
+    d = np.asarray(disparity, np.float64)
+    u, v = _grid(d.shape, step)
+    dv = d[v.astype(int), u.astype(int)]
+    ok = np.isfinite(dv) & (dv > 0) & (dv < max_disparity_px)
+    if ok.sum() < 100:
+        return None
+    a_mat = np.stack([u[ok], v[ok], np.ones(int(ok.sum()))], 1)
+    y = dv[ok]
+    keep = np.ones(y.size, bool)
+    coef = np.zeros(3)
+    for _ in range(max(1, iterations)):
+        if keep.sum() < 100:
+            return None
+        coef = np.linalg.lstsq(a_mat[keep], y[keep], rcond=None)[0]
+        res = y - a_mat @ coef
+        sigma = 1.4826 * float(np.median(np.abs(res[keep]))) + 1e-6
+        keep = np.abs(res) <= 2.5 * sigma
+    return float(coef[0]), float(coef[1]), float(coef[2])
+
+
+#: m, the camera height assumed until the sea plane has given one (wave_lines' camera_height 0)
+DEFAULT_CAMERA_HEIGHT_M = 0.5
+
+
+class CameraHeightFilter:
+    """The camera's height above mean water, from every frame's estimate: the median of the last
+    ``window`` finite ones (m); a slow drift (load, fuel) follows, heave averages out."""
+
+    def __init__(self, window: int = 50) -> None:
+        if window < 1:
+            raise ValueError(f'camera height window must be >= 1 frame, got {window}')
+        self._values: deque[float] = deque(maxlen=int(window))
+
+    def add(self, height_m: float) -> None:
+        if math.isfinite(height_m) and height_m > 0:
+            self._values.append(float(height_m))
+
+    @property
+    def value(self) -> float:
+        """m, NaN before the first finite estimate."""
+        return float(np.median(self._values)) if self._values else math.nan

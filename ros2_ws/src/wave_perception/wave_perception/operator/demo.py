@@ -91,8 +91,8 @@ def demo_main(argv: list[str]) -> int:
         _say(f'{name}: recorded {sum(runs[name].counts.values())} messages')
 
     from wave_perception.operator.report import sea_figures, tank_figures, write_html
+    from wave_perception.seastate import analyse_series
     from wave_perception.tank.cli import print_tables, series_from_bag
-    from wave_perception.tank.seastate import analyse_series
 
     lines = []
     camera_imu, cal_line = _camera_imu(runs['sea'].output, bags['sea'][0])

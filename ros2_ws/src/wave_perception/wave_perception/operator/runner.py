@@ -43,6 +43,7 @@ IDLE_CORES = 0.1
 #: simulator truth recorded with the outputs of a run (the truth images are left in the input bag)
 SMALL_TRUTH_TOPICS = (
     '/truth/waves',
+    '/truth/bow',
     '/truth/horizon',
     '/truth/attitude',
     '/truth/camera_imu',

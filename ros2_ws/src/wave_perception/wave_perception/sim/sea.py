@@ -27,7 +27,7 @@ from wave_perception.sim.render import CrestLine, RenderOptions, StereoRender, S
 from wave_perception.sim.spectrum import jonswap_components, swell_components, wavenumber
 from wave_perception.sim.surface import CentrelineCrests, SeaSurface, TruthWave
 
-__all__ = ['SeaScenario', 'SeaSimulation', 'SimFrame', 'ImuSamples']
+__all__ = ['SeaScenario', 'SeaSimulation', 'SimFrame', 'ImuSamples', 'BowSamples']
 
 
 @dataclass(frozen=True)
@@ -236,6 +236,23 @@ class ImuSamples:
     heave_acc: np.ndarray
 
 
+@dataclass
+class BowSamples:
+    """The sea at the bow from its physics (arrays of length N), independent of any crest bookkeeping.
+
+    stamp_ns: ROS time; t: s; x, y: m, the bow (centreline at the bow, rest waterline) in the world;
+    elevation: m, sea surface under the bow above mean water; heave: m, base_link; speed: m/s.
+    """
+
+    stamp_ns: np.ndarray
+    t: np.ndarray
+    x: np.ndarray
+    y: np.ndarray
+    elevation: np.ndarray
+    heave: np.ndarray
+    speed: float
+
+
 class SeaSimulation:
     """Builds the sea, the boat and the renderer of a SeaScenario and yields SimFrames."""
 
@@ -362,6 +379,18 @@ class SeaSimulation:
     def stamp_ns(self, t: float) -> int:
         """ROS time (ns) of simulation time t (s)."""
         return int(self.scenario.start_stamp_ns + round(t * 1e9))
+
+    def bow_samples(self, t0: float, t1: float, rate_hz: float) -> BowSamples:
+        """The surface elevation under the bow at rate_hz over [t0, t1) (s): what an impact is judged by."""
+        if not (rate_hz > 0) or not (t1 > t0):
+            raise ValueError(f'bow_samples needs rate_hz > 0 and t1 > t0, got {rate_hz}, [{t0}, {t1})')
+        t = t0 + np.arange(int(math.ceil((t1 - t0) * rate_hz - 1e-9))) / rate_hz
+        s: BoatState = self.boat.state(t)
+        half = self.scenario.boat_length / 2.0
+        x, y = s.x + half * np.cos(s.yaw), s.y + half * np.sin(s.yaw)
+        eta = np.asarray(self.surface.elevation(x, y, t), float)
+        stamps = np.array([self.stamp_ns(float(v)) for v in t], dtype=np.int64)
+        return BowSamples(stamps, t, x, y, eta, np.asarray(s.heave, float), float(self.scenario.speed))
 
     def imu_samples(self, t0: float, t1: float, rate_hz: float) -> ImuSamples:
         """True attitude, body rates and specific force at rate_hz over [t0, t1) (s)."""

@@ -13,6 +13,8 @@ Sea bag topics (bag time = capture stamp):
   /truth/camera_imu               geometry_msgs/Vector3Stamped, x = roll, y = pitch (rad) of the camera
                                   body in the IMU body (R_imu_cam, REP-103 ZYX), z = IMU clock minus
                                   camera clock (s): what camera-IMU calibration must find
+  /truth/bow                      wave_stereo_msgs/TruthBow at BOW_RATE_HZ: the sea surface under the bow
+                                  from the sea's physics, the water an impact is judged by
 and, next to the bag, ``imu.tlog`` with the same IMU samples as MAVLink.
 """
 
@@ -24,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 from builtin_interfaces.msg import Time
-from geometry_msgs.msg import Quaternion, Vector3, Vector3Stamped
+from geometry_msgs.msg import Point, Quaternion, Vector3, Vector3Stamped
 from rclpy.serialization import serialize_message
 from sensor_msgs.msg import Imu
 from std_msgs.msg import Header
@@ -34,7 +36,7 @@ from wave_perception.ros.images import array_to_image, camera_info_msg
 from wave_perception.ros.messages import time_from_ns as stamp
 from wave_perception.sim.imu import ImuParams, measure, write_tlog
 from wave_perception.sim.sea import SeaSimulation, SimFrame
-from wave_stereo_msgs.msg import HorizonLine, TruthCrest, TruthWave, TruthWaveArray
+from wave_stereo_msgs.msg import HorizonLine, TruthBow, TruthCrest, TruthWave, TruthWaveArray
 
 
 def camera_in_imu(rig, imu: ImuParams) -> tuple[float, float]:
@@ -125,6 +127,18 @@ def imu_msg(meas, i: int, frame_id: str = 'base_link') -> Imu:
 
 #: truth disparity resolution (px); rendering noise below it only costs bag size
 DISPARITY_QUANTUM = 1.0 / 64.0
+#: Hz, samples of the sea under the bow (a 2.5 s wave's crest to within 1 % of its period)
+BOW_RATE_HZ = 50.0
+
+
+def bow_msg(bow, i: int) -> TruthBow:
+    return TruthBow(
+        header=Header(stamp=stamp(int(bow.stamp_ns[i])), frame_id='world'),
+        position=Point(x=float(bow.x[i]), y=float(bow.y[i]), z=float(bow.heave[i])),
+        elevation=float(bow.elevation[i]),
+        heave=float(bow.heave[i]),
+        speed=float(bow.speed),
+    )
 
 
 def write_sea_bag(
@@ -140,6 +154,7 @@ def write_sea_bag(
     frame_left, frame_right = sim.rig.camera_info('left')['frame_id'], sim.rig.camera_info('right')['frame_id']
     truth_imu = sim.imu_samples(sc.t0, sc.t0 + sc.n_frames / sc.rate_hz, imu.rate_hz)
     meas = measure(truth_imu, imu, sc.start_stamp_ns)
+    bow = sim.bow_samples(sc.t0, sc.t0 + sc.n_frames / sc.rate_hz, BOW_RATE_HZ)
     sensor, reliable = [sensor_data_qos()], [reliable_qos()]
     with BagWriter(out) as bag:
         for topic, msgtype, qos in (
@@ -154,6 +169,7 @@ def write_sea_bag(
             ('/truth/attitude', 'geometry_msgs/msg/Vector3Stamped', reliable),
             ('/truth/horizon', 'wave_stereo_msgs/msg/HorizonLine', reliable),
             ('/truth/camera_imu', 'geometry_msgs/msg/Vector3Stamped', reliable),
+            ('/truth/bow', 'wave_stereo_msgs/msg/TruthBow', [reliable_qos(100)]),
         ):
             bag.add_topic(topic, msgtype, qos)
 
@@ -169,13 +185,16 @@ def write_sea_bag(
                 vector=Vector3(x=cam_roll, y=cam_pitch, z=float(imu.clock_offset_s)),
             ),
         )
-        imu_index = 0
+        imu_index = bow_index = 0
         for frame in sim.frames():
             t_ns = frame.stamp_ns
             # IMU samples are written at their own (offset) stamps, interleaved in camera time
             while imu_index < len(meas.stamp_ns) and meas.true_stamp_ns[imu_index] <= t_ns:
                 put('/imu/data', int(meas.true_stamp_ns[imu_index]), imu_msg(meas, imu_index))
                 imu_index += 1
+            while bow_index < len(bow.stamp_ns) and bow.stamp_ns[bow_index] <= t_ns:
+                put('/truth/bow', int(bow.stamp_ns[bow_index]), bow_msg(bow, bow_index))
+                bow_index += 1
             left_h = Header(stamp=stamp(t_ns), frame_id=frame_left)
             right_h = Header(stamp=stamp(t_ns), frame_id=frame_right)
             put('/stereo/left/image_raw', t_ns, array_to_image(_encode(frame.left, encoding), encoding, left_h))
@@ -214,6 +233,8 @@ def write_sea_bag(
         while imu_index < len(meas.stamp_ns):
             put('/imu/data', int(meas.true_stamp_ns[imu_index]), imu_msg(meas, imu_index))
             imu_index += 1
+        for i in range(bow_index, len(bow.stamp_ns)):
+            put('/truth/bow', int(bow.stamp_ns[i]), bow_msg(bow, i))
         counts = dict(bag.counts)
     write_tlog(bag.path / 'imu.tlog', meas)
     return counts

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import sys
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
 from rclpy.node import Node
@@ -31,6 +32,7 @@ from wave_perception.ros.node import (
     run_node,
 )
 from wave_perception.ros.qos import sensor_input_qos, stage_qos
+from wave_perception.stereo.disparity_range import DisparityRangeAdvisor
 from wave_perception.stereo.matcher import CameraModel, StereoMatcher, StereoParams, disparity_to_points
 
 #: descriptions of the StereoParams fields that carry no comment of their own
@@ -68,6 +70,17 @@ class DisparityNode(Node):
         tolerance = d('sync_tolerance', 0.0, 's, largest left/right stamp difference paired (0 = exact)')
         queue = d('sync_queue_size', 5, 'unpaired images kept per camera (a replay keeps input_queue_depth)')
         self.publish_points = d('publish_points', False, 'also publish stereo/points (PointCloud2)')
+        self.range_advisor = None
+        if d(
+            'disparity_range_auto',
+            True,
+            'adapt disparity_range to the nearest water the rig sees (the sea plane in the disparity); '
+            'false keeps disparity_range',
+        ):
+            s = self.params.downscale
+            self.range_advisor = DisparityRangeAdvisor(
+                self.params.disparity_range, min_range=32 * s, max_range=256 * s, multiple=16 * s
+            )
         self.sync = input_synchronizer(self, int(tolerance * 1e9), queue)
         self.drops = InputDrops(self)
         self.infos: dict[str, CameraInfo | None] = {'left': None, 'right': None}
@@ -109,7 +122,7 @@ class DisparityNode(Node):
         left, right = self.infos['left'], self.infos['right']
         if left is None or right is None:
             raise ValueError('no camera_info received yet')
-        key = (_calibration_key(left), _calibration_key(right))
+        key = (_calibration_key(left), _calibration_key(right), self.params.disparity_range)
         if key != self._matcher_key:
             cams = [CameraModel.from_arrays(i.k, i.d, i.r, i.p, i.width, i.height) for i in (left, right)]
             self._matcher = StereoMatcher(self.params, cams[0], cams[1])
@@ -144,6 +157,14 @@ class DisparityNode(Node):
         msg.image = array_to_image(result.message_disparity(), '32FC1', header)
         msg.valid_window.width, msg.valid_window.height = msg.image.width, msg.image.height
         self.disparity_pub.publish(msg)
+        if self.range_advisor is not None:
+            new_range = self.range_advisor.update(result.disparity)
+            if new_range is not None:
+                self.get_logger().info(
+                    f'disparity_range {self.params.disparity_range} -> {new_range} px: the nearest water '
+                    f'of the sea plane seen'
+                )
+                self.params = replace(self.params, disparity_range=new_range)
         self.confidence_pub.publish(array_to_image(result.confidence, '32FC1', header))
         if self.points_pub is not None:
             points = disparity_to_points(result.disparity, matcher.first.P, result.t, result.vertical)

@@ -9,9 +9,9 @@ import time
 import numpy as np
 from scipy import signal
 
+from wave_perception.seastate import analyse_elevation
 from wave_perception.sim.tank import TankScenario, TankSimulation
 from wave_perception.tank.markers import MarkerTracker, TrackerParams
-from wave_perception.tank.seastate import analyse_elevation
 
 
 def markers_benchmark(n_frames: int = 60, small: bool = False) -> dict[str, float]:

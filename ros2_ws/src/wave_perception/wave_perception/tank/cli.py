@@ -25,7 +25,7 @@ from typing import TextIO
 import numpy as np
 
 from wave_perception.ros.messages import stamp_ns
-from wave_perception.tank.seastate import SeaStateResult, analyse_series
+from wave_perception.seastate import SeaStateResult, analyse_series
 
 PROG = 'wave seastate'
 

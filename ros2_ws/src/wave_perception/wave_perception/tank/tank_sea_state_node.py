@@ -17,7 +17,7 @@ from rclpy.node import Node
 from wave_perception.ros.messages import stamp_ns, time_from_ns
 from wave_perception.ros.node import declare_parameter, run_node
 from wave_perception.ros.qos import stage_qos
-from wave_perception.tank.seastate import analyse_series
+from wave_perception.seastate import analyse_series
 from wave_stereo_msgs.msg import MarkerArray, MarkerObservation, SeaState
 
 

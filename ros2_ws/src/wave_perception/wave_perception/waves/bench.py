@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from wave_perception.geometry.sea_plane import CameraModel
+from wave_perception.geometry.sea_plane import DEFAULT_CAMERA_HEIGHT_M, CameraModel
 from wave_perception.waves.lines import WaveLineDetector, synthetic_sea_disparity
 from wave_perception.waves.tracker import TrackerParams, WaveMeasurement, WaveTracker, measurements_from_lines
 
@@ -139,7 +139,7 @@ def _sea_bag_frames(bag: Path, n_frames: int):
         p[2],
         p[6],
         abs(geo.baseline),
-        float(lines_values.get('camera_height', 0.5)),
+        float(lines_values.get('camera_height') or DEFAULT_CAMERA_HEIGHT_M),
         0.0,
         math.radians(float(lines_values.get('nominal_pitch_deg', -8.0))),
         'v' if geo.vertical else 'u',

@@ -35,6 +35,9 @@ from pathlib import Path
 
 import numpy as np
 
+from wave_perception.geometry.sea_plane import DEFAULT_CAMERA_HEIGHT_M
+from wave_perception.waves.impacts import ImpactScores, Prediction
+
 TTI_CENTRES = (1.0, 2.0, 3.0, 5.0, 10.0)  # s
 TTI_KEYS = ('1', '2', '3', '5', '10')
 SOURCES = ('disparity', 'confidence', 'rgb')
@@ -55,6 +58,8 @@ class EvalParams:
     assoc_gate_rel: float = 0.1  # fraction of the truth range, track <-> truth wave range gate
     tti_half_width_s: float = 0.25  # s, half width of the TTI bins
     range_bin_m: float = 5.0  # m, width of the range bins of the per-range recall/precision
+    min_hit_height_m: float = 0.06  # m, trough to crest: the smallest wave at the bow whose crest is a real hit
+    impact_tolerance_s: float = 0.5  # s, a predicted hit this close to a real one (at the bow) is right
 
     def validate(self) -> None:
         """Raise ValueError naming the first bad parameter."""
@@ -630,6 +635,7 @@ class _Pool:
     recorded: LineScores = field(init=False)  # the graph's lines
     shifted: LineScores = field(init=False)  # the same lines moved off their crests
     tracks: TrackScores = field(init=False)
+    impacts: ImpactScores = field(init=False)
     sources: dict = field(default_factory=dict)  # source -> LineScores of the offline detector
     no_horizon: dict = field(default_factory=dict)  # source -> frames without a horizon
     floor_frames: list = field(default_factory=list)  # truth waves of every scored track frame
@@ -639,6 +645,11 @@ class _Pool:
     def __post_init__(self) -> None:
         self.recorded, self.shifted = LineScores(self.params), LineScores(self.params)
         self.tracks = TrackScores(self.params)
+        self.impacts = ImpactScores(
+            min_height_m=self.params.min_hit_height_m,
+            tolerance_s=self.params.impact_tolerance_s,
+            half_width_s=self.params.tti_half_width_s,
+        )
 
 
 def evaluate_runs(
@@ -676,7 +687,7 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool, cam
     from wave_perception.ros.images import image_to_array, to_gray
     from wave_perception.stereo.matcher import StereoGeometry
     from wave_perception.waves.lines import WaveLineDetector
-    from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, TruthWaveArray, WaveLineArray
+    from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, TruthBow, TruthWaveArray, WaveLineArray
 
     params = pool.params
     topics = bag_topics(open_bag(bag))
@@ -707,6 +718,9 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool, cam
     truth = data['/truth/waves']
     if not truth:
         raise ValueError(f'{bag}: /truth/waves is empty')
+    bow = _read(bag, {'/truth/bow': TruthBow}).get('/truth/bow', {}) if '/truth/bow' in topics else {}
+    if not bow and input_bag is not None and '/truth/bow' in in_topics:
+        bow = _read(input_bag, {'/truth/bow': TruthBow})['/truth/bow']
 
     # camera of the left image: camera_info if recorded, else the disparity's focal length
     info = next(iter(data.get('/stereo/left/camera_info', {}).values()), None)
@@ -723,7 +737,7 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool, cam
     h_nominal = float(
         camera_height
         if camera_height is not None
-        else (np.median(used) if used else yaml_values.get('camera_height', 0.5))
+        else (np.median(used) if used else (yaml_values.get('camera_height') or DEFAULT_CAMERA_HEIGHT_M))
     )
     axis = 'u'
     if info is not None:
@@ -821,6 +835,8 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool, cam
         ]
         tracks.add(trk, wav)
 
+    if bow:
+        score_impacts(pool.impacts, data['/waves/tracks'], bow)
     pool.floor_frames.extend(truth[st].waves for st in sorted(data['/waves/tracks']) if st in truth)
     pool.heights.extend(h for h in heights.values() if math.isfinite(h))
     pool.runs.append(
@@ -885,6 +901,30 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool, cam
             pool.no_horizon[source] = pool.no_horizon.get(source, 0) + n_no_horizon
 
 
+def predictions_from_tracks(track_msgs: dict) -> list[Prediction]:
+    """What a subscriber reads in /waves/tracks (stamp ns -> TrackedWaveArray, predicted messages
+    included): a hit at stamp + time to impact for every confirmed track with a finite, positive
+    time to impact."""
+    out = []
+    for stamp, msg in sorted(track_msgs.items()):
+        made = stamp * 1e-9
+        for t in msg.tracks:
+            tti = float(t.time_to_impact)
+            if t.confirmed and math.isfinite(tti) and tti > 0:
+                nxt = bool(msg.has_next_impact) and int(t.id) == int(msg.next_impact_id)
+                out.append(Prediction(made, made + tti, nxt))
+    return out
+
+
+def score_impacts(scores: ImpactScores, track_msgs: dict, bow_msgs: dict) -> None:
+    """Score one run's /waves/tracks against its /truth/bow (stamp ns -> TruthBow)."""
+    stamps = sorted(bow_msgs)
+    t = np.array(stamps, float) * 1e-9
+    eta = np.array([bow_msgs[k].elevation for k in stamps], float)
+    made = sorted(track_msgs)
+    scores.add_run(predictions_from_tracks(track_msgs), t, eta, made[0] * 1e-9, made[-1] * 1e-9)
+
+
 def _pooled_metrics(pool: _Pool) -> dict:
     """The JSON-ready metrics of everything scored into the pool."""
     params = pool.params
@@ -926,6 +966,8 @@ def _pooled_metrics(pool: _Pool) -> dict:
             'recall_by_range': chance['recall_by_range'],
         },
         'tracks': trk_sum,
+        # judged by the water at the bow (/truth/bow): every prediction a subscriber reads, phantoms too
+        'impacts': pool.impacts.summary() if pool.impacts.bow_hs_m else None,
         'max_range_m': params.max_range_m,
         'match': {
             'max_dist_px': params.max_dist_px,
@@ -1045,6 +1087,25 @@ def print_table(out: dict) -> None:
         f'|speed error| median {_fmt(tr["closing_speed_abs_error_median"], ".2f")} m/s, '
         f'|range error| median {_fmt(tr["track_range_abs_error_median_m"], ".2f")} m'
     )
+    im = out.get('impacts')
+    if im:
+        print(
+            f'impacts judged by the water at the bow (hits: crests of waves >= {im["min_hit_height_m"]:g} m, '
+            f'{im["n_hits"]}; recall on waves >= 0.5 Hs, {im["n_recall_hits"]}; right within '
+            f'{im["tolerance_s"]:g} s); every confirmed approaching track / the next impact only'
+        )
+        print(
+            f'  {"lead":<8}{"n":>7}{"precision":>10}{"median":>8}{"recall":>8}   {"n":>7}{"precision":>10}'
+            f'{"median":>8}{"recall":>8}'
+        )
+        for k, a in im['all'].items():
+            b = im['next_impact'][k]
+            print(
+                f'  {k + " s":<8}{a["n_predictions"]:>7}{_fmt(a["precision"], ".2f"):>10}'
+                f'{_fmt(a["median_abs_error_s"], ".2f"):>8}{_fmt(a["recall"], ".2f"):>8}   {b["n_predictions"]:>7}'
+                f'{_fmt(b["precision"], ".2f"):>10}{_fmt(b["median_abs_error_s"], ".2f"):>8}'
+                f'{_fmt(b["recall"], ".2f"):>8}'
+            )
 
 
 def main(argv: list[str]) -> int:
@@ -1075,6 +1136,12 @@ def main(argv: list[str]) -> int:
     )
     parser.add_argument('--max-angle', type=float, default=EvalParams.max_angle_deg, help='deg, match angle')
     parser.add_argument(
+        '--min-hit-height',
+        type=float,
+        default=EvalParams.min_hit_height_m,
+        help='m, smallest wave at the bow (trough to crest) whose crest counts as a real hit (default 0.06)',
+    )
+    parser.add_argument(
         '--camera-height',
         type=float,
         default=None,
@@ -1087,6 +1154,7 @@ def main(argv: list[str]) -> int:
         max_angle_deg=args.max_angle,
         max_range_m=args.max_range,
         min_height_m=args.min_height,
+        min_hit_height_m=args.min_hit_height,
     )
     inputs = args.input or [None] * len(args.bag)
     if len(inputs) != len(args.bag):

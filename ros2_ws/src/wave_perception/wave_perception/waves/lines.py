@@ -72,6 +72,9 @@ class DetectedLine:
     size_class: int = SIZE_UNKNOWN
     score: float = 0.0  # [0, 1]
     crest_height: float = float('nan')  # m, crest above the trough in front of it (NaN = unknown)
+    # m, along the heading from the camera to where the crest line crosses the boat's track (NaN:
+    # unknown, or the crest runs within 30 deg of the heading)
+    track_range: float = float('nan')
 
     @property
     def length(self) -> float:
@@ -752,6 +755,10 @@ class WaveLineDetector:
         sig_delta = math.hypot(math.atan(p.line_std_px / camera.fy), att_std)
         with np.errstate(divide='ignore', invalid='ignore'):
             std_h = np.hypot(h / np.sin(dep) ** 2 * sig_delta, rng_h / h * p.height_std_m)
+        # the crest's direction on the sea plane, from its two ends (independent of the camera height)
+        r1, b1, _ = sea_point(ends[:, 0], ends[:, 1], camera, roll, pitch, heave)
+        r2, b2, _ = sea_point(ends[:, 2], ends[:, 3], camera, roll, pitch, heave)
+        tx, ty = r2 * np.cos(b2) - r1 * np.cos(b1), r2 * np.sin(b2) - r1 * np.sin(b1)
         for i, ln in enumerate(lines):
             if np.isfinite(d_mid[i]):
                 ln.range, ln.range_std, ln.bearing = float(rng_d[i]), float(std_d[i]), float(bearing_d[i])
@@ -761,6 +768,10 @@ class WaveLineDetector:
                 if math.isfinite(float(rng_h[i])) and dep[i] > 0:
                     ln.range, ln.range_std = float(rng_h[i]), float(std_h[i])
                     ln.range_source = RANGE_FROM_HORIZON
+            norm = math.hypot(tx[i], ty[i])
+            if ln.range_source != RANGE_NONE and norm > 0 and abs(ty[i]) >= 0.5 * norm:
+                mx, my = ln.range * math.cos(ln.bearing), ln.range * math.sin(ln.bearing)
+                ln.track_range = float(mx - my * tx[i] / ty[i])
 
 
 # --------------------------------------------------------------------------- synthetic scene + benchmark

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 from collections import deque
 from collections.abc import Iterable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
@@ -93,6 +93,7 @@ class WaveMeasurement:
     size_class: int = SIZE_UNKNOWN
     occlusion_area: float = 0.0  # px^2
     crest_height: float = float('nan')  # m, NaN = unknown
+    track_range: float = float('nan')  # m, where the crest line crosses the boat's track; NaN = unknown
 
 
 def _as_measurement(ln) -> WaveMeasurement:
@@ -105,6 +106,7 @@ def _as_measurement(ln) -> WaveMeasurement:
         int(ln.size_class),
         float(ln.occlusion_area),
         float(getattr(ln, 'crest_height', math.nan)),
+        float(getattr(ln, 'track_range', math.nan)),
     )
 
 
@@ -140,6 +142,7 @@ class TrackerParams:
     confirm_speed_floor: float = 4.0  # m/s, the floor of that relative test (0.25 x 4 = 1 m/s for slow crests)
     max_misses: int = 3  # confirmed track deleted after more consecutive misses than this
     min_line_height_m: float = 0.06  # m, lines whose crest height is known and lower are not tracked; 0 = off
+    along_track: bool = False  # track where each crest line crosses the boat's track (its impact), not its middle
     height_history: int = 10  # the track's height is the median of its last this many known line heights
     reference: str = 'horizon'  # 'horizon' | 'imu' | 'none' (reported in the snapshot)
 
@@ -324,6 +327,8 @@ class WaveTracker:
             if m.crest_height < p.min_line_height_m:  # False for NaN (unknown height): kept
                 self.low_measurements += 1
                 continue
+            if p.along_track and math.isfinite(m.track_range) and m.track_range > 0:
+                m = replace(m, range=m.track_range)
             meas.append(m)
         dt = 0.0 if self._last is None else stamp_s - self._last
         self._last = stamp_s

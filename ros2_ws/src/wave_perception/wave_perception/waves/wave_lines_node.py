@@ -18,6 +18,7 @@ import math
 import sys
 import time
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
 from rclpy.node import Node
@@ -25,7 +26,13 @@ from sensor_msgs.msg import CameraInfo, Image, Imu
 from stereo_msgs.msg import DisparityImage
 
 from wave_perception import jit
-from wave_perception.geometry.sea_plane import CameraModel
+from wave_perception.geometry.sea_plane import (
+    DEFAULT_CAMERA_HEIGHT_M,
+    CameraHeightFilter,
+    CameraModel,
+    attitude_from_horizon,
+    camera_height_from_disparity,
+)
 from wave_perception.ros.images import image_to_array, to_gray
 from wave_perception.ros.messages import stamp_ns
 from wave_perception.ros.node import (
@@ -74,7 +81,17 @@ class WaveLinesNode(Node):
         def d(name, default, text):
             return declare_parameter(self, name, default, text)
 
-        self.camera_height = d('camera_height', 0.5, 'm, optical centre of the left camera above mean water')
+        self.camera_height = d(
+            'camera_height',
+            0.0,
+            'm, optical centre of the left camera above mean water; 0 = estimated from the sea plane in the '
+            'disparity and the motion reference (median of the last camera_height_frames frames)',
+        )
+        self.height_filter = None
+        if self.camera_height <= 0:
+            self.height_filter = CameraHeightFilter(
+                d('camera_height_frames', 50, 'frames whose camera height estimates are pooled (median)')
+            )
         self.nominal_roll = math.radians(d('nominal_roll_deg', 0.0, 'deg, camera roll on a calm sea'))
         self.nominal_pitch = math.radians(
             d('nominal_pitch_deg', -8.0, 'deg, camera pitch on a calm sea (positive = looking up)')
@@ -112,14 +129,6 @@ class WaveLinesNode(Node):
             ),
         )
         self.detector = WaveLineDetector(self.params)
-        # compile (or load) the numba kernels now, not on the first frame: ~15 s uncached
-        warm_s = warm_up(self.params)
-        note = ''
-        if not jit.cache_available:
-            note = ' (no writable numba cache: compiled at every start; set NUMBA_CACHE_DIR)'
-        elif warm_s > 3.0:
-            note = ' (compiled; cached for the next start)'
-        self.get_logger().info(f'wave-line kernels ready in {warm_s:.1f} s{note}')
         self.drops = InputDrops(self)
         self.sync = input_synchronizer(self)
         self.infos: dict[str, CameraInfo | None] = {'left': None, 'right': None}
@@ -128,6 +137,7 @@ class WaveLinesNode(Node):
         self.images: deque[Image] = deque(maxlen=backlog)
         self.last_stamp = -1
         self._said_reference: str | None = None
+        self._said_height = False
         reliable = stage_qos(self, 10)
         self.create_subscription(
             DisparityImage, 'stereo/disparity', lambda m: self._pair('left', stamp_ns(m.header.stamp), m), reliable
@@ -146,6 +156,16 @@ class WaveLinesNode(Node):
         self.create_subscription(Imu, 'imu/data', self._on_imu, sensor)
         self.create_subscription(CameraInfo, 'stereo/left/camera_info', lambda m: self._on_info('left', m), sensor)
         self.create_subscription(CameraInfo, 'stereo/right/camera_info', lambda m: self._on_info('right', m), sensor)
+        # compile (or load) the numba kernels now, not on the first frame (~15 s uncached): after the
+        # subscriptions, whose queues hold the frames that come meanwhile, and before the publisher,
+        # which a replay waits for
+        warm_s = warm_up(self.params)
+        note = ''
+        if not jit.cache_available:
+            note = ' (no writable numba cache: compiled at every start; set NUMBA_CACHE_DIR)'
+        elif warm_s > 3.0:
+            note = ' (compiled; cached for the next start)'
+        self.get_logger().info(f'wave-line kernels ready in {warm_s:.1f} s{note}')
         self.pub = self.create_publisher(WaveLineArray, 'waves/lines', reliable)
 
     def _on_info(self, side: str, msg: CameraInfo) -> None:
@@ -206,9 +226,27 @@ class WaveLinesNode(Node):
         if right is not None:
             axis = 'v' if StereoGeometry.from_projections(left.p, right.p).vertical else 'u'
         fx, fy, cx, cy = left.p[0], left.p[5], left.p[2], left.p[6]
-        return CameraModel(
-            fx, fy, cx, cy, float(disparity.t), self.camera_height, self.nominal_roll, self.nominal_pitch, axis
+        height = self.camera_height
+        if self.height_filter is not None:
+            height = self.height_filter.value if math.isfinite(self.height_filter.value) else DEFAULT_CAMERA_HEIGHT_M
+        return CameraModel(fx, fy, cx, cy, float(disparity.t), height, self.nominal_roll, self.nominal_pitch, axis)
+
+    def _estimate_height(self, camera: CameraModel, disp: np.ndarray, horizon) -> CameraModel:
+        """The camera with its height updated from this frame's sea plane (camera_height 0)."""
+        if self.height_filter is None:
+            return camera
+        roll, pitch = (
+            attitude_from_horizon(*horizon, camera)
+            if horizon is not None
+            else (camera.nominal_roll, camera.nominal_pitch)
         )
+        self.height_filter.add(camera_height_from_disparity(disp, camera, roll, pitch))
+        if not math.isfinite(self.height_filter.value):
+            return camera
+        if not self._said_height:
+            self.get_logger().info(f'camera height estimated from the sea plane: {self.height_filter.value:.2f} m')
+            self._said_height = True
+        return replace(camera, camera_height=self.height_filter.value)
 
     def _process(self, disparity: DisparityImage, confidence: Image | None) -> None:
         topic = 'stereo/disparity'
@@ -222,6 +260,7 @@ class WaveLinesNode(Node):
             disp = np.where(disp >= disparity.min_disparity, disp, np.nan)
             conf = image_to_array(confidence) if confidence is not None else None
             used, horizon = self.motion.select(stamp, camera)
+            camera = self._estimate_height(camera, disp, horizon)
             if used != self._said_reference:
                 text = {
                     'horizon': 'using the detected horizon as the motion reference',
@@ -273,6 +312,7 @@ class WaveLinesNode(Node):
                 size_class=int(ln.size_class),
                 score=float(ln.score),
                 crest_height=float(ln.crest_height),
+                track_range=float(ln.track_range),
             )
             for ln in result.lines
         ]

@@ -1,0 +1,98 @@
+"""Impacts judged by the water at the bow (wave_perception.waves.impacts), on series with known hits,
+and the simulator's two truths about them agreeing: the bow's elevation peaks when its tracked crests
+arrive."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from wave_perception.sim.sea import SeaScenario, SeaSimulation
+from wave_perception.waves.impacts import ImpactScores, Prediction, bow_hits, significant_height
+
+T, A, RATE = 4.0, 0.2, 50.0  # s, m, Hz: a regular wave at the bow
+
+
+def _series(duration=40.0, amp=A, period=T, phase=0.3):
+    t = np.arange(0.0, duration, 1.0 / RATE)
+    return t, amp * np.sin(2 * math.pi * t / period + phase)
+
+
+def _peaks(duration=40.0, period=T, phase=0.3):
+    first = (math.pi / 2 - phase) * period / (2 * math.pi)
+    return [first + k * period for k in range(int(duration / period) + 1) if first + k * period < duration]
+
+
+def test_hits_are_the_crests_of_zero_upcrossing_waves():
+    t, eta = _series()
+    hits = bow_hits(t, eta, min_height_m=0.1)
+    peaks = [p for p in _peaks() if p > hits[0].time_s - 1.0]
+    assert len(hits) >= 8
+    for h, p in zip(hits, peaks):
+        assert h.time_s == pytest.approx(p, abs=2e-3)  # the parabola finds the peak between 20 ms samples
+        assert h.crest_m == pytest.approx(A, abs=1e-3) and h.height_m == pytest.approx(2 * A, abs=2e-3)
+    assert bow_hits(t, eta, min_height_m=0.5) == []  # every wave is 0.4 m
+    assert significant_height(eta) == pytest.approx(4 * A / math.sqrt(2), rel=1e-2)
+
+
+def test_a_perfect_forecaster_scores_one_and_a_phantom_scores_zero():
+    t, eta = _series()
+    peaks = [h.time_s for h in bow_hits(t, eta, 0.1)]
+    stamps = np.arange(0.0, 40.0, 0.1)  # /waves/tracks at 10 Hz
+    perfect = [Prediction(s, h, True) for s in stamps for h in peaks if 0.5 < h - s < 9.0]
+    # a phantom crest half a period off every real one, never next
+    phantom = [Prediction(s, h + T / 2, False) for s in stamps for h in peaks if 0.5 < h + T / 2 - s < 9.0]
+    good = ImpactScores()
+    good.add_run(perfect, t, eta, 0.0, stamps[-1])
+    out = good.summary()
+    for lead in ('1', '2', '3', '5', '8'):
+        assert out['all'][lead]['precision'] == 1.0 and out['all'][lead]['median_abs_error_s'] < 0.01
+        assert out['all'][lead]['recall'] == 1.0 and out['all'][lead]['n_recall_hits'] > 0
+    bad = ImpactScores()
+    bad.add_run(phantom, t, eta, 0.0, stamps[-1])
+    out = bad.summary()
+    assert out['all']['2']['precision'] == 0.0
+    assert out['all']['2']['median_abs_error_s'] == pytest.approx(T / 2, abs=0.01)
+    assert out['all']['2']['recall'] == 0.0
+    assert out['next_impact']['2']['n_predictions'] == 0 and out['next_impact']['2']['recall'] == 0.0
+
+
+def test_recall_counts_only_hits_a_prediction_could_have_foreseen():
+    """A hit 2 s after the first message could not be foreseen 5 s ahead; a prediction 0.6 s off is wrong."""
+    t, eta = _series(duration=20.0)
+    peaks = [h.time_s for h in bow_hits(t, eta, 0.1)]
+    first_msg = 3.0
+    stamps = np.arange(first_msg, 20.0, 0.1)
+    late = [Prediction(s, h + 0.6, False) for s in stamps for h in peaks if 0.5 < h - s < 9.0]
+    scores = ImpactScores()
+    scores.add_run(late, t, eta, first_msg, stamps[-1])
+    out = scores.summary()
+    seen5 = [h for h in peaks if h - 5.25 >= first_msg and h - 4.75 <= stamps[-1]]
+    assert out['all']['5']['n_recall_hits'] == len(seen5)
+    assert out['all']['2']['precision'] == 0.0 and out['all']['2']['median_abs_error_s'] == pytest.approx(0.6, abs=0.01)
+
+
+def test_impact_inputs_are_checked():
+    with pytest.raises(ValueError, match='increase'):
+        bow_hits([0.0, 0.2, 0.1], [0.0, 0.1, 0.0], 0.05)
+    with pytest.raises(ValueError, match='one length'):
+        bow_hits([0.0, 0.1], [0.0], 0.05)
+
+
+def test_the_bow_peaks_when_the_tracked_crests_arrive():
+    """Two truths of the simulator, one from the sea's elevation at the bow and one from the crests it
+    follows on the boat's track, agree: each tall crest that arrives hits within 0.15 s of a peak."""
+    sc = SeaScenario(hs=0.3, tp=3.0, spreading_deg=0.0, speed=1.0, duration=30.0, seed=5, camera_height=0.5)
+    sim = SeaSimulation(sc)
+    bow = sim.bow_samples(0.0, 30.0, 50.0)
+    hits = np.array([h.time_s for h in bow_hits(bow.t, bow.elevation, 0.1)])
+    arrivals = set()
+    for t in np.arange(0.0, 27.0, 0.5):
+        for w in sim.centreline.waves_at(float(t)):
+            if math.isfinite(w.arrival_time) and 2.0 < w.arrival_time < 29.0 and w.height >= 0.15:
+                arrivals.add(round(float(w.arrival_time), 2))
+    assert len(arrivals) >= 5, arrivals
+    off = [float(np.min(np.abs(hits - a))) for a in sorted(arrivals)]
+    assert np.median(off) < 0.15, off

@@ -1,0 +1,86 @@
+"""The disparity search range a rig needs, from the sea plane it sees.
+
+The nearest water, at the bottom of the image, has the largest disparity: f B / Z of the ray
+through the bottom row, which depends on the rig's baseline, its height above the water and its
+pitch. None of these is typed in: the sea plane's disparity is affine in the pixel, so a robust
+affine fit of the pixels matched within the present range (the far water always is) extrapolates
+to the bottom corners, and the range is that disparity times ``margin``, rounded up to a multiple
+of 16 within [min_range, max_range] (a crest nearer than the mean plane in the bottom rows, a metre
+from the bow, is left unmatched: it is hitting already). The range changes only when the median of
+the last ``frames`` estimates (one every ``every`` frames) leaves [``shrink_below`` x range, range];
+a range found too small first opens to max_range, where the whole plane is matched, then shrinks.
+At 640x360 and 72 deg: a 12 cm rig 0.5 m up needs 64 px, 0.3 m up 96, a 1.1 m rig 2 m up 144.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+import numpy as np
+
+from wave_perception.geometry.sea_plane import fit_sea_plane_disparity
+
+
+class DisparityRangeAdvisor:
+    """Proposes a new disparity_range (px, a multiple of ``multiple``) from frames of disparity."""
+
+    def __init__(
+        self,
+        current: int,
+        min_range: int = 32,
+        max_range: int = 256,
+        margin: float = 1.0,
+        frames: int = 5,
+        every: int = 2,
+        shrink_below: float = 0.6,
+        multiple: int = 16,
+    ) -> None:
+        if not (0 < min_range <= max_range and margin >= 1.0 and frames >= 1 and 0 < shrink_below < 1):
+            raise ValueError(
+                f'disparity range advisor: need 0 < min_range <= max_range, margin >= 1, frames >= 1 and '
+                f'0 < shrink_below < 1, got {min_range}, {max_range}, {margin}, {frames}, {shrink_below}'
+            )
+        self.current = int(current)
+        self.min_range, self.max_range, self.multiple = int(min_range), int(max_range), int(multiple)
+        self.margin, self.shrink_below = float(margin), float(shrink_below)
+        self._needs: deque[float] = deque(maxlen=int(frames))
+        self.every = max(1, int(every))
+        self._seen = 0
+
+    def need(self, disparity: np.ndarray) -> float:
+        """px, the largest disparity of the sea plane in this frame (at the bottom corners), NaN if
+        the frame shows too little matched water."""
+        h, w = disparity.shape
+        coef = fit_sea_plane_disparity(disparity, max_disparity_px=0.95 * self.current)
+        if coef is None:
+            return math.nan
+        a, b, c = coef
+        if b <= 0:  # disparity must grow towards the bottom of the image (nearer water)
+            return math.nan
+        return max(a * u + b * (h - 1) + c for u in (0.0, w - 1.0))
+
+    def update(self, disparity: np.ndarray) -> int | None:
+        """The new range if this frame makes it change, else None."""
+        self._seen += 1
+        if (self._seen - 1) % self.every:
+            return None
+        n = self.need(disparity)
+        if math.isfinite(n):
+            self._needs.append(n)
+        if len(self._needs) < self._needs.maxlen:
+            return None
+        want = self.margin * float(np.median(self._needs))
+        proposed = int(math.ceil(want / self.multiple) * self.multiple)
+        proposed = min(max(proposed, self.min_range), self.max_range)
+        if proposed > self.current:
+            # the fit saw only the water the present range matched: measure again with the whole
+            # range, then shrink to what the sea plane needs
+            proposed = self.max_range
+        elif proposed >= self.shrink_below * self.current:
+            return None
+        if proposed == self.current:
+            return None
+        self.current = proposed
+        self._needs.clear()
+        return proposed

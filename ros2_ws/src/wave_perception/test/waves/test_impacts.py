@@ -96,3 +96,33 @@ def test_the_bow_peaks_when_the_tracked_crests_arrive():
     assert len(arrivals) >= 5, arrivals
     off = [float(np.min(np.abs(hits - a))) for a in sorted(arrivals)]
     assert np.median(off) < 0.15, off
+
+
+def test_eval_reads_what_a_subscriber_reads_from_the_track_messages():
+    """Every confirmed, approaching track of every message predicts a hit; tentative and receding ones
+    do not; a run with no track message misses every hit."""
+    from types import SimpleNamespace as NS
+
+    from wave_perception.waves.eval import predictions_from_tracks, score_impacts
+
+    t, eta = _series(duration=20.0)
+    bow = {int(round(x * 1e9)): NS(elevation=float(e)) for x, e in zip(t, eta)}
+    peaks = [h.time_s for h in bow_hits(t, eta, 0.1)]
+    msgs = {}
+    for k in range(1, 190):
+        s = k * 0.1
+        ahead = [h for h in peaks if 0.5 < h - s < 9.0]
+        tracks = [NS(id=1, confirmed=True, time_to_impact=ahead[0] - s)] if ahead else []
+        tracks += [NS(id=2, confirmed=False, time_to_impact=2.0), NS(id=3, confirmed=True, time_to_impact=math.inf)]
+        msgs[int(round(s * 1e9))] = NS(tracks=tracks, has_next_impact=bool(ahead), next_impact_id=1)
+    preds = predictions_from_tracks(msgs)
+    assert (
+        preds and all(p.next_impact for p in preds) and len(preds) == sum(1 for m in msgs.values() if m.has_next_impact)
+    )
+    scores = ImpactScores(min_height_m=0.1)
+    score_impacts(scores, msgs, bow)
+    out = scores.summary()
+    assert out['all']['2']['precision'] == 1.0 and out['next_impact']['2']['precision'] == 1.0
+    empty = ImpactScores(min_height_m=0.1)
+    score_impacts(empty, {}, bow)
+    assert empty.summary()['all']['2']['recall'] == 0.0 and empty.summary()['all']['2']['n_predictions'] == 0

@@ -922,7 +922,9 @@ def score_impacts(scores: ImpactScores, track_msgs: dict, bow_msgs: dict) -> Non
     t = np.array(stamps, float) * 1e-9
     eta = np.array([bow_msgs[k].elevation for k in stamps], float)
     made = sorted(track_msgs)
-    scores.add_run(predictions_from_tracks(track_msgs), t, eta, made[0] * 1e-9, made[-1] * 1e-9)
+    # the span a subscriber listened over: its messages' (without one, the whole run: every hit is missed)
+    span = (made[0] * 1e-9, made[-1] * 1e-9) if made else (float(t[0]), float(t[-1]))
+    scores.add_run(predictions_from_tracks(track_msgs), t, eta, *span)
 
 
 def _pooled_metrics(pool: _Pool) -> dict:

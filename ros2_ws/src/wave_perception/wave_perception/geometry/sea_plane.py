@@ -193,7 +193,7 @@ def camera_height_from_disparity(
 
 
 def fit_sea_plane_disparity(
-    disparity: np.ndarray, step: int = 4, max_disparity_px: float = math.inf, iterations: int = 4
+    disparity: np.ndarray, step: int = 6, max_disparity_px: float = math.inf, iterations: int = 4
 ) -> tuple[float, float, float] | None:
     """(a, b, c) px of d = a u + b v + c, the disparity of the sea plane fitted robustly to a map's
     valid pixels below max_disparity_px; None if fewer than 100 of them.
@@ -215,7 +215,8 @@ def fit_sea_plane_disparity(
     for _ in range(max(1, iterations)):
         if keep.sum() < 100:
             return None
-        coef = np.linalg.lstsq(a_mat[keep], y[keep], rcond=None)[0]
+        a_k = a_mat[keep]
+        coef = np.linalg.solve(a_k.T @ a_k, a_k.T @ y[keep])  # 3 unknowns: the normal equations
         res = y - a_mat @ coef
         sigma = 1.4826 * float(np.median(np.abs(res[keep]))) + 1e-6
         keep = np.abs(res) <= 2.5 * sigma

@@ -7,7 +7,8 @@ affine fit of the pixels matched within the present range (the far water always 
 to the bottom corners, and the range is that disparity times ``margin``, rounded up to a multiple
 of 16 within [min_range, max_range] (a crest nearer than the mean plane in the bottom rows, a metre
 from the bow, is left unmatched: it is hitting already). The range changes only when the median of
-the last ``frames`` estimates (one every ``every`` frames) leaves [``shrink_below`` x range, range];
+the last ``frames`` estimates (one every ``every`` frames, every ``settled_every`` once it has held
+for 4 x ``frames`` estimates) leaves [``shrink_below`` x range, range];
 a range found too small first opens to max_range, where the whole plane is matched, then shrinks.
 At 640x360 and 72 deg: a 12 cm rig 0.5 m up needs 64 px, 0.3 m up 96, a 1.1 m rig 2 m up 144.
 """
@@ -33,6 +34,7 @@ class DisparityRangeAdvisor:
         margin: float = 1.0,
         frames: int = 5,
         every: int = 2,
+        settled_every: int = 20,
         shrink_below: float = 0.6,
         multiple: int = 16,
     ) -> None:
@@ -45,8 +47,9 @@ class DisparityRangeAdvisor:
         self.min_range, self.max_range, self.multiple = int(min_range), int(max_range), int(multiple)
         self.margin, self.shrink_below = float(margin), float(shrink_below)
         self._needs: deque[float] = deque(maxlen=int(frames))
-        self.every = max(1, int(every))
+        self.every, self.settled_every = max(1, int(every)), max(1, int(every), int(settled_every))
         self._seen = 0
+        self._estimates = 0  # since the last change
 
     def need(self, disparity: np.ndarray) -> float:
         """px, the largest disparity of the sea plane in this frame (at the bottom corners), NaN if
@@ -63,8 +66,10 @@ class DisparityRangeAdvisor:
     def update(self, disparity: np.ndarray) -> int | None:
         """The new range if this frame makes it change, else None."""
         self._seen += 1
-        if (self._seen - 1) % self.every:
+        settled = self._estimates >= 4 * self._needs.maxlen  # no change for a while: look less often
+        if (self._seen - 1) % (self.settled_every if settled else self.every):
             return None
+        self._estimates += 1
         n = self.need(disparity)
         if math.isfinite(n):
             self._needs.append(n)
@@ -83,4 +88,5 @@ class DisparityRangeAdvisor:
             return None
         self.current = proposed
         self._needs.clear()
+        self._estimates = 0
         return proposed

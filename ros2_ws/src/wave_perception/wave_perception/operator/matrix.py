@@ -19,6 +19,7 @@ import argparse
 import hashlib
 import json
 import math
+import os
 import shutil
 import sys
 import time
@@ -277,6 +278,11 @@ def main(argv: list[str]) -> int:
     if args.duration is not None and not args.duration > 0:
         raise ValueError(f'--duration must be > 0 s, got {args.duration}')
     args.work.mkdir(parents=True, exist_ok=True)
+    # offline replays on a domain of their own: two matrices (or a live graph) must not hear each other
+    from wave_perception.operator.domains import acquire_domain_id
+
+    os.environ['ROS_DOMAIN_ID'] = str(acquire_domain_id())
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
     rows = []
     for k, cond in enumerate(conds, 1):
         print(f'wave eval matrix: {k}/{len(conds)} {cond.name}', file=sys.stderr)

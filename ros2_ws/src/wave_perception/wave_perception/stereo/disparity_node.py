@@ -74,13 +74,12 @@ class DisparityNode(Node):
         if d(
             'disparity_range_auto',
             True,
-            'adapt disparity_range to the nearest water the rig sees (the sea plane in the disparity); '
-            'false keeps disparity_range',
+            'adapt the disparity range to the nearest water the rig sees (the sea plane in the disparity, '
+            'starting from 256 px); false keeps disparity_range',
         ):
             s = self.params.downscale
-            self.range_advisor = DisparityRangeAdvisor(
-                self.params.disparity_range, min_range=32 * s, max_range=256 * s, multiple=16 * s
-            )
+            self.range_advisor = DisparityRangeAdvisor(min_range=32 * s, max_range=256 * s, multiple=16 * s)
+            self.params = replace(self.params, disparity_range=self.range_advisor.current)
         self.sync = input_synchronizer(self, int(tolerance * 1e9), queue)
         self.drops = InputDrops(self)
         self.infos: dict[str, CameraInfo | None] = {'left': None, 'right': None}

@@ -8,8 +8,10 @@ to the bottom corners, and the range is that disparity times ``margin``, rounded
 of 16 within [min_range, max_range] (a crest nearer than the mean plane in the bottom rows, a metre
 from the bow, is left unmatched: it is hitting already). The range changes only when the median of
 the last ``frames`` estimates (one every ``every`` frames, every ``settled_every`` once it has held
-for 4 x ``frames`` estimates) leaves [``shrink_below`` x range, range];
-a range found too small first opens to max_range, where the whole plane is matched, then shrinks.
+for 4 x ``frames`` estimates) leaves [``shrink_below`` x range, ``grow_above`` x range]. It starts
+at max_range, where the whole plane is matched: a fit of the plane a short range clips reads the
+range itself (through the graph, a 1.1 m rig at 64 px read 62 where it needs 111), so it cannot
+tell how short it is; a range found too small later opens to max_range again, then shrinks.
 At 640x360 and 72 deg: a 12 cm rig 0.5 m up needs 64 px, 0.3 m up 96, a 1.1 m rig 2 m up 144.
 """
 
@@ -28,7 +30,6 @@ class DisparityRangeAdvisor:
 
     def __init__(
         self,
-        current: int,
         min_range: int = 32,
         max_range: int = 256,
         margin: float = 1.0,
@@ -36,6 +37,7 @@ class DisparityRangeAdvisor:
         every: int = 2,
         settled_every: int = 20,
         shrink_below: float = 0.6,
+        grow_above: float = 1.1,
         multiple: int = 16,
     ) -> None:
         if not (0 < min_range <= max_range and margin >= 1.0 and frames >= 1 and 0 < shrink_below < 1):
@@ -43,9 +45,9 @@ class DisparityRangeAdvisor:
                 f'disparity range advisor: need 0 < min_range <= max_range, margin >= 1, frames >= 1 and '
                 f'0 < shrink_below < 1, got {min_range}, {max_range}, {margin}, {frames}, {shrink_below}'
             )
-        self.current = int(current)
+        self.current = int(max_range)
         self.min_range, self.max_range, self.multiple = int(min_range), int(max_range), int(multiple)
-        self.margin, self.shrink_below = float(margin), float(shrink_below)
+        self.margin, self.shrink_below, self.grow_above = float(margin), float(shrink_below), float(grow_above)
         self._needs: deque[float] = deque(maxlen=int(frames))
         self.every, self.settled_every = max(1, int(every)), max(1, int(every), int(settled_every))
         self._seen = 0
@@ -78,11 +80,11 @@ class DisparityRangeAdvisor:
         want = self.margin * float(np.median(self._needs))
         proposed = int(math.ceil(want / self.multiple) * self.multiple)
         proposed = min(max(proposed, self.min_range), self.max_range)
-        if proposed > self.current:
+        if want > self.grow_above * self.current:
             # the fit saw only the water the present range matched: measure again with the whole
             # range, then shrink to what the sea plane needs
             proposed = self.max_range
-        elif proposed >= self.shrink_below * self.current:
+        elif proposed >= self.shrink_below * self.current or proposed >= self.current:
             return None
         if proposed == self.current:
             return None

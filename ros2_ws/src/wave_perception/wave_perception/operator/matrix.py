@@ -215,9 +215,12 @@ def run_row(cond: Condition, work: Path, duration: float, graph_path: Path | Non
     for p in (out, out.parent / f'{out.name}_logs'):
         if p.exists():
             shutil.rmtree(p)
-    run_graph(str(sim_bag), out, graph=load_graph(graph_path), progress=False)
+    result = run_graph(str(sim_bag), out, graph=load_graph(graph_path), progress=False)
     t_run = time.monotonic() - t0 - t_sim
     row = score_row(cond, out, sim_bag)
+    # every frame of the scene through the whole graph, or the row is scored on a part of it
+    row['frames'] = {'scene': cond.scenario(duration).n_frames, 'lines': result.counts.get('/waves/lines', 0)}
+    row['graph_drained'] = result.drained
     row['seconds'] = {'simulate': t_sim, 'run': t_run, 'score': time.monotonic() - t0 - t_sim - t_run}
     if not keep:
         shutil.rmtree(out, ignore_errors=True)
@@ -241,6 +244,9 @@ def print_rows(rows: list[dict]) -> None:
             if all(met.values())
             else ', '.join(f'{k} {"?" if v is None else "no"}' for k, v in met.items() if not v)
         )
+        frames = r.get('frames')
+        if frames and frames['lines'] < frames['scene']:
+            text += f' (only {frames["lines"]} of {frames["scene"]} frames through the graph)'
         print(
             f'{c["name"]:<34}{r["lead_s"]:>5g}{_f(r["line_precision"]):>7}{_f(r["line_recall"]):>7}'
             f'{_f(r["impact_precision"]):>7}{_f(r["impact_recall"]):>7}{_f(r["impact_median_abs_error_s"]):>7}'

@@ -103,6 +103,7 @@ class RunResult:
     counts: dict[str, int]
     player_code: int
     restarts: dict[str, int]
+    drained: bool = True  # False: stopped at drain_max_s with the graph still busy (outputs cut short)
 
 
 def foxglove_spec(port: int, host: str = '0.0.0.0') -> NodeSpec:
@@ -133,7 +134,7 @@ def run_graph(
     keep_inputs: Sequence[str] = (),
     monitor=None,
     input_queue_depth: int | None = REPLAY_INPUT_QUEUE_DEPTH,
-    drain_max_s: float = 60.0,
+    drain_max_s: float | None = None,
 ) -> RunResult:
     """Start ``graph``, replay ``bag`` into it, record the outputs into ``output``; blocking.
 
@@ -147,7 +148,9 @@ def run_graph(
         frames. None keeps the live QoS (best effort, keep last 5: a busy node drops the older
         frames, as on the boat).
     drain_s, drain_max_s: after the bag, wait at least ``drain_s``, then until the nodes are idle
-        (their backlog worked through), at most ``drain_max_s`` in all.
+        (their backlog worked through), at most ``drain_max_s`` in all (default: 60 s or twice the
+        bag's play time, whichever is longer: a loaded machine works a long bag's backlog through
+        for minutes). A run stopped at that limit says so on stderr and in ``RunResult.drained``.
     """
     reader = open_bag(bag)
     topics_info = bag_topics(reader)
@@ -256,9 +259,18 @@ def run_graph(
                 print(f'wave run: {done:4.0%} of {duration_s:.1f} s of bag played', file=sys.stderr)
             time.sleep(0.05)
         player_code = player.poll() if loop_for_s is None else 0
+        drained = True
         if not stopping['flag']:
             working = [n for n, spec in zip(nodes, graph) if spec.drain]
-            drain_until_idle([*working, recorder], drain_s, max(drain_max_s, drain_s), stopping)
+            limit = max(drain_max_s if drain_max_s is not None else max(60.0, 2.0 * duration_s / rate), drain_s)
+            waited = drain_until_idle([*working, recorder], drain_s, limit, stopping)
+            if waited >= limit and not stopping['flag']:
+                drained = False
+                print(
+                    f'wave run: the graph was still busy {limit:.1f} s after the bag ended and was stopped: '
+                    'its outputs lack the frames it had not worked through',
+                    file=sys.stderr,
+                )
     finally:
         stop_all(everything)
         for s, handler in previous.items():
@@ -275,7 +287,7 @@ def run_graph(
             out_reader.close()
         except BagError:
             counts = {}
-    return RunResult(output, counts, player_code or 0, {n.name: n.restarts for n in nodes})
+    return RunResult(output, counts, player_code or 0, {n.name: n.restarts for n in nodes}, drained)
 
 
 def replay_parameters(graph: Sequence[NodeSpec], depth: int) -> dict[str, object]:
@@ -415,7 +427,8 @@ def run_main(argv: list[str]) -> int:
         '--drain',
         type=float,
         default=1.0,
-        help='seconds to wait at least after the bag, before waiting until the nodes are idle (at most 60 s)',
+        help='seconds to wait at least after the bag, before waiting until the nodes are idle '
+        '(at most 60 s or twice the play time)',
     )
     parser.add_argument(
         '--realtime',

@@ -85,6 +85,20 @@ def test_sea_bag_tracks_waves_with_tti_consistent_with_truth(tmp_path):
     tti = {k: v for k, v in m['tti_abs_error_median_s'].items() if v is not None}
     assert all(v <= 2.5 for v in tti.values()), m['tti_abs_error_median_s']
 
+    # the offline replay (./wave eval matrix --offline, a tuning loop) reproduces the graph: the
+    # detector and the tracker run in-process on the recorded disparity predict the same hits at
+    # the same stamps as the graph's /waves/tracks, and other parameters change them
+    from wave_perception.waves.eval import _read, predictions_from_tracks, replay_offline
+    from wave_stereo_msgs.msg import TrackedWaveArray
+
+    graph = predictions_from_tracks(_read(str(out), {'/waves/tracks': TrackedWaveArray})['/waves/tracks'])
+    offline = replay_offline(str(out), str(ROOT / 'bags' / 'sea'), {}, {})
+    assert len(offline['made_ns']) == 30 and len(graph) >= 20  # measured 52
+    key = lambda p: (round(p.made_s, 3), round(p.hit_s, 3), p.next_impact)  # noqa: E731
+    assert sorted(map(key, offline['predictions'])) == sorted(map(key, graph))
+    stricter = replay_offline(str(out), str(ROOT / 'bags' / 'sea'), {}, {'confirm_llr': 30.0})
+    assert len(stricter['predictions']) < len(graph)
+
     # pooling: the same run twice counts every frame, track and TTI sample twice, as two scenes
     # (a run's track and wave ids are its own), and leaves the rates as they are
     pooled_json = tmp_path / 'pooled.json'

@@ -5,7 +5,15 @@ from __future__ import annotations
 
 import pytest
 
-from wave_perception.operator.matrix import SETS, TUNING, VALIDATION, left_camera_height, main, targets
+from wave_perception.operator.matrix import (
+    SETS,
+    TUNING,
+    VALIDATION,
+    left_camera_height,
+    main,
+    parse_overrides,
+    targets,
+)
 
 
 def test_the_validation_rows_cover_the_envelope_with_long_scenes():
@@ -58,3 +66,16 @@ def test_command_line(capsys):
         main(['--set', 'tuning', '--rows', '9'])
     with pytest.raises(ValueError, match='--duration'):
         main(['--rows', '1', '--duration', '0'])
+
+
+def test_offline_parameters_and_a_missing_run(tmp_path):
+    assert parse_overrides(['wave_tracker.confirm_hits=5', 'wave_lines.disparity_band_px=[2, 8]']) == {
+        'wave_tracker': {'confirm_hits': 5},
+        'wave_lines': {'disparity_band_px': [2, 8]},
+    }
+    with pytest.raises(ValueError, match='wave_lines.NAME=VALUE'):
+        parse_overrides(['horizon.x=1'])
+    with pytest.raises(ValueError, match='needs --offline'):
+        main(['--param', 'wave_tracker.confirm_hits=5'])
+    with pytest.raises(ValueError, match='run the matrix with --keep first'):
+        main(['--set', 'tuning', '--rows', '1', '--offline', '--work', str(tmp_path)])

@@ -227,6 +227,61 @@ def run_row(cond: Condition, work: Path, duration: float, graph_path: Path | Non
     return row
 
 
+def offline_row(cond: Condition, work: Path, duration: float, overrides: dict) -> dict:
+    """A kept row re-scored with the detector and tracker run in-process on its recorded disparity
+    (waves.eval.replay_offline, other parameters in overrides: {'wave_lines': {...},
+    'wave_tracker': {...}}): impacts and confirmed tracks only, no line scores."""
+    from wave_perception.waves.eval import _read, replay_offline, score_predictions
+    from wave_perception.waves.impacts import ImpactScores
+    from wave_stereo_msgs.msg import TruthBow
+
+    key = _key(cond, duration)
+    run_bag, sim_bag = work / f'run_{key}', work / f'sim_{key}'
+    if not (run_bag / 'metadata.yaml').exists():
+        raise ValueError(f'{work}: no kept run of {cond.name!r} (run the matrix with --keep first)')
+    out = replay_offline(str(run_bag), str(sim_bag), overrides.get('wave_lines', {}), overrides.get('wave_tracker', {}))
+    scores = ImpactScores(min_height_m=cond.min_hit_height_m)
+    score_predictions(
+        scores, out['predictions'], out['made_ns'], _read(str(sim_bag), {'/truth/bow': TruthBow})['/truth/bow']
+    )
+    im = scores.summary()
+    a, n = im['all'][cond.lead_s], im['next_impact'][cond.lead_s]
+    row = {
+        'condition': asdict(cond),
+        'offline': overrides,
+        'lead_s': float(cond.lead_s),
+        'line_precision': None,
+        'line_recall': None,
+        'impact_precision': a['precision'],
+        'impact_recall': a['recall'],
+        'impact_median_abs_error_s': a['median_abs_error_s'],
+        'impact_predictions': a['n_predictions'],
+        'next_impact_precision': n['precision'],
+        'confirmed_tracks': len(out['confirmed_ids']),
+        'confirmed_tracks_never_associated': None,
+        'camera_height_true_m': left_camera_height(cond),
+        'camera_height_used_m': None,
+        'frames': {'scene': cond.scenario(duration).n_frames, 'lines': len(out['made_ns'])},
+        'impacts': im,
+    }
+    row['targets'] = {k: v for k, v in targets(cond, row).items() if k != 'line_precision'}
+    return row
+
+
+def parse_overrides(items: list[str]) -> dict:
+    """NODE.NAME=VALUE (NODE wave_lines or wave_tracker, VALUE as YAML) -> {node: {name: value}}."""
+    import yaml
+
+    out: dict = {}
+    for item in items:
+        name, sep, text = item.partition('=')
+        node, dot, param = name.partition('.')
+        if not (sep and dot and param) or node not in ('wave_lines', 'wave_tracker'):
+            raise ValueError(f'--param: expected wave_lines.NAME=VALUE or wave_tracker.NAME=VALUE, got {item!r}')
+        out.setdefault(node, {})[param] = yaml.safe_load(text)
+    return out
+
+
 def _f(x, spec: str = '.2f') -> str:
     return '-' if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, spec)
 
@@ -244,13 +299,14 @@ def print_rows(rows: list[dict]) -> None:
             if all(met.values())
             else ', '.join(f'{k} {"?" if v is None else "no"}' for k, v in met.items() if not v)
         )
+        phantoms = r['confirmed_tracks_never_associated']
         frames = r.get('frames')
         if frames and frames['lines'] < frames['scene']:
             text += f' (only {frames["lines"]} of {frames["scene"]} frames through the graph)'
         print(
             f'{c["name"]:<34}{r["lead_s"]:>5g}{_f(r["line_precision"]):>7}{_f(r["line_recall"]):>7}'
             f'{_f(r["impact_precision"]):>7}{_f(r["impact_recall"]):>7}{_f(r["impact_median_abs_error_s"]):>7}'
-            f'{_f(r["next_impact_precision"]):>7}{r["confirmed_tracks"]:>6}{r["confirmed_tracks_never_associated"]:>6}'
+            f'{_f(r["next_impact_precision"]):>7}{r["confirmed_tracks"]:>6}{_f(phantoms, "d"):>6}'
             f'{_f(r["camera_height_true_m"]):>7}{_f(r["camera_height_used_m"]):>7}  {text}'
         )
 
@@ -267,7 +323,23 @@ def main(argv: list[str]) -> int:
     parser.add_argument('--json', type=Path, help='write every row (with its full evaluation) as JSON')
     parser.add_argument('--keep', action='store_true', help='keep the graph output bags')
     parser.add_argument('--list', action='store_true', help='print the conditions and stop')
+    parser.add_argument(
+        '--offline',
+        action='store_true',
+        help='re-score the kept runs in WORK: detector and tracker run here on their recorded disparity '
+        '(a tuning loop: seconds a row; impacts only)',
+    )
+    parser.add_argument(
+        '--param',
+        action='append',
+        default=[],
+        metavar='NODE.NAME=VALUE',
+        help='with --offline: a wave_lines or wave_tracker parameter other than its config file (repeatable)',
+    )
     args = parser.parse_args(argv)
+    overrides = parse_overrides(args.param)
+    if overrides and not args.offline:
+        raise ValueError('--param needs --offline (the graph run takes its parameters from --graph)')
     conds = SETS[args.set]
     if args.rows:
         try:
@@ -283,6 +355,18 @@ def main(argv: list[str]) -> int:
         return 0
     if args.duration is not None and not args.duration > 0:
         raise ValueError(f'--duration must be > 0 s, got {args.duration}')
+    if args.offline:
+        rows = []
+        for k, cond in enumerate(conds, 1):
+            print(f'wave eval matrix: offline {k}/{len(conds)} {cond.name}', file=sys.stderr)
+            rows.append(offline_row(cond, args.work, args.duration or cond.duration, overrides))
+        if args.json:
+            args.json.parent.mkdir(parents=True, exist_ok=True)
+            args.json.write_text(
+                json.dumps({'set': args.set, 'offline': overrides, 'rows': rows}, indent=1, default=float)
+            )
+        print_rows(rows)
+        return 0
     args.work.mkdir(parents=True, exist_ok=True)
     # offline replays on a domain of their own: two matrices (or a live graph) must not hear each other
     from wave_perception.operator.domains import acquire_domain_id

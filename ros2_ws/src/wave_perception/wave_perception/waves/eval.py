@@ -595,25 +595,39 @@ def _crests(msg) -> list[Crest]:
     ]
 
 
-def _detector_params(source: str):
-    """WaveLineParams of the package's config/wave_lines.yaml with this source."""
+def _node_config(node: str) -> dict:
+    """The ros__parameters of the package's config/<node>.yaml ({} without an installed config:
+    the dataclass defaults are the node's too)."""
     import yaml
 
-    from wave_perception.waves.lines import WaveLineParams
-
-    values: dict = {}
     try:
         from ament_index_python.packages import get_package_share_directory
 
-        path = Path(get_package_share_directory('wave_perception')) / 'config' / 'wave_lines.yaml'
-        values = yaml.safe_load(path.read_text())['wave_lines']['ros__parameters']
-    except Exception:  # noqa: BLE001 - no installed config: the dataclass defaults are the node's too
-        values = {}
-    names = {f.name for f in fields(WaveLineParams)}
-    kw = {k: v for k, v in values.items() if k in names and k != 'source'}
-    params = WaveLineParams(**kw, source=source)
+        path = Path(get_package_share_directory('wave_perception')) / 'config' / f'{node}.yaml'
+        return dict(yaml.safe_load(path.read_text())[node]['ros__parameters'])
+    except Exception:  # noqa: BLE001 - see the docstring
+        return {}
+
+
+def _params_of(cls, values: dict, overrides: dict | None = None, **fixed):
+    """cls (a parameter dataclass) from a node's config values, overridden; validated."""
+    names = {f.name for f in fields(cls)}
+    bad = sorted(set(overrides or {}) - names)
+    if bad:
+        raise ValueError(f'{cls.__name__} has no parameter {", ".join(bad)}')
+    kw = {k: v for k, v in {**values, **(overrides or {})}.items() if k in names and k not in fixed}
+    kw = {k: tuple(v) if isinstance(v, list) else v for k, v in kw.items()}
+    params = cls(**kw, **fixed)
     params.validate()
-    return params, values
+    return params
+
+
+def _detector_params(source: str, overrides: dict | None = None):
+    """WaveLineParams of the package's config/wave_lines.yaml with this source (and overrides)."""
+    from wave_perception.waves.lines import WaveLineParams
+
+    values = _node_config('wave_lines')
+    return _params_of(WaveLineParams, values, overrides, source=source), values
 
 
 def evaluate(
@@ -918,13 +932,87 @@ def predictions_from_tracks(track_msgs: dict) -> list[Prediction]:
 
 def score_impacts(scores: ImpactScores, track_msgs: dict, bow_msgs: dict) -> None:
     """Score one run's /waves/tracks against its /truth/bow (stamp ns -> TruthBow)."""
+    score_predictions(scores, predictions_from_tracks(track_msgs), sorted(track_msgs), bow_msgs)
+
+
+def score_predictions(scores: ImpactScores, predictions: list[Prediction], made_ns: list[int], bow_msgs: dict) -> None:
+    """Score predictions made at the stamps made_ns (sorted, ns) against /truth/bow (stamp ns ->
+    TruthBow): the stamps are the span a subscriber listened over (none: the whole run, and every
+    hit is missed)."""
     stamps = sorted(bow_msgs)
     t = np.array(stamps, float) * 1e-9
     eta = np.array([bow_msgs[k].elevation for k in stamps], float)
-    made = sorted(track_msgs)
-    # the span a subscriber listened over: its messages' (without one, the whole run: every hit is missed)
-    span = (made[0] * 1e-9, made[-1] * 1e-9) if made else (float(t[0]), float(t[-1]))
-    scores.add_run(predictions_from_tracks(track_msgs), t, eta, *span)
+    span = (made_ns[0] * 1e-9, made_ns[-1] * 1e-9) if made_ns else (float(t[0]), float(t[-1]))
+    scores.add_run(predictions, t, eta, *span)
+
+
+def replay_offline(run_bag: str, sim_bag: str, line_overrides: dict, tracker_overrides: dict) -> dict:
+    """The wave_lines detector and the tracker run here, frame by frame, on a graph run's recorded
+    disparity, confidence, horizon and camera height, with their config files' parameters and these
+    overrides: what the graph would have published with other parameters, in seconds instead of a
+    replay (a tuning loop). Differences from the graph: the horizon of the same stamp or the
+    nominal attitude (no IMU fallback), and no predictions between frames. Returns predictions,
+    the stamps of the frames (ns), and the ids of the tracks that were confirmed."""
+    from sensor_msgs.msg import CameraInfo, Image
+    from stereo_msgs.msg import DisparityImage
+
+    from wave_perception.geometry.sea_plane import CameraModel
+    from wave_perception.ros.images import image_to_array
+    from wave_perception.stereo.matcher import StereoGeometry
+    from wave_perception.waves.lines import WaveLineDetector, WaveLineParams
+    from wave_perception.waves.tracker import TrackerParams, WaveTracker, measurements_from_lines
+    from wave_stereo_msgs.msg import HorizonLine, WaveLineArray
+
+    data = _read(
+        run_bag,
+        {
+            '/stereo/disparity': DisparityImage,
+            '/stereo/confidence': Image,
+            '/horizon': HorizonLine,
+            '/waves/lines': WaveLineArray,
+        },
+    )
+    if not data['/stereo/disparity']:
+        raise ValueError(f'{run_bag}: no /stereo/disparity (not a graph output of a sea scene)')
+    info = _read(sim_bag, {'/stereo/left/camera_info': CameraInfo, '/stereo/right/camera_info': CameraInfo})
+    left = next(iter(info['/stereo/left/camera_info'].values()), None)
+    right = next(iter(info['/stereo/right/camera_info'].values()), None)
+    if left is None or right is None:
+        raise ValueError(f'{sim_bag}: no stereo camera_info')
+    axis = 'v' if StereoGeometry.from_projections(left.p, right.p).vertical else 'u'
+    line_values = _node_config('wave_lines')
+    detector = WaveLineDetector(_params_of(WaveLineParams, line_values, line_overrides, source='disparity'))
+    tracker = WaveTracker(_params_of(TrackerParams, _node_config('wave_tracker'), tracker_overrides))
+    roll0 = math.radians(float(line_values.get('nominal_roll_deg', 0.0)))
+    pitch0 = math.radians(float(line_values.get('nominal_pitch_deg', -8.0)))
+    predictions, made, confirmed = [], [], set()
+    for stamp in sorted(k for k in data['/stereo/disparity'] if k in data['/stereo/confidence']):
+        dmsg = data['/stereo/disparity'][stamp]
+        disp = image_to_array(dmsg.image).astype(np.float32)
+        disp = np.where(disp >= dmsg.min_disparity, disp, np.nan).astype(np.float32)
+        lines_msg = data['/waves/lines'].get(stamp)
+        height = lines_msg.camera_height if lines_msg is not None else DEFAULT_CAMERA_HEIGHT_M
+        hz = data['/horizon'].get(stamp)
+        camera = CameraModel(
+            left.p[0], left.p[5], left.p[2], left.p[6], float(dmsg.t), float(height), roll0, pitch0, axis
+        )
+        result = detector.detect(
+            disp,
+            image_to_array(data['/stereo/confidence'][stamp]),
+            camera=camera,
+            horizon=(hz.slope, hz.intercept) if hz is not None and hz.valid else None,
+            stamp_s=stamp * 1e-9,
+            disparity=disp,
+        )
+        snap = tracker.update(stamp * 1e-9, measurements_from_lines(result.lines))
+        made.append(stamp)
+        for t in snap.tracks:
+            if t.confirmed:
+                confirmed.add(t.id)
+            if t.confirmed and math.isfinite(t.time_to_impact) and t.time_to_impact > 0:
+                nxt = snap.has_next_impact and t.id == snap.next_impact_id
+                predictions.append(Prediction(stamp * 1e-9, stamp * 1e-9 + t.time_to_impact, nxt))
+    return {'predictions': predictions, 'made_ns': made, 'confirmed_ids': confirmed}
 
 
 def _pooled_metrics(pool: _Pool) -> dict:

@@ -37,8 +37,15 @@ def _tagged_processes(tag: str) -> list[int]:
 
 
 def test_demo_from_a_fresh_clone(tmp_path):
+    """./wave demo in a fresh clone: workspace build, kernels, graph, report. The clone shares this
+    tree's Python environment (a symlink; ./wave hashes the requirements by content, so it does not
+    reinstall): installing it from nothing took half of this test (594 s of a 32-minute run on a
+    loaded machine), and every CI run does that install itself, in its own clean clone."""
     clone = tmp_path / 'clone'
     subprocess.run(['git', 'clone', '-q', str(ROOT), str(clone)], check=True, timeout=120)
+    for venv in ('.venv', '.venv-ros'):
+        if (ROOT / venv).is_dir():
+            os.symlink(ROOT / venv, clone / venv)
     # the clone has to find the team's shared folder beside it, as a fresh checkout would
     os.symlink(Path(os.environ['WAVE_SHARED']), tmp_path / 'shared')
     result = subprocess.run([str(clone / 'wave'), 'demo'], capture_output=True, text=True, timeout=900, cwd=clone)

@@ -51,6 +51,13 @@ def image_to_array(msg: Image) -> np.ndarray:
     return arr.astype(arr.dtype.newbyteorder('='), copy=False)
 
 
+def disparity_to_array(msg) -> np.ndarray:
+    """A stereo_msgs/DisparityImage's disparities (px, float32), NaN where below its min_disparity
+    (the matcher's invalid value)."""
+    disp = image_to_array(msg.image).astype(np.float32)
+    return np.where(disp >= msg.min_disparity, disp, np.float32(np.nan))
+
+
 def array_to_image(array: np.ndarray, encoding: str, header: Header | None = None) -> Image:
     """An Image message holding ``array`` (HxW or HxWxC, dtype matching ``encoding``)."""
     if encoding not in ENCODINGS:

@@ -698,7 +698,7 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool, cam
 
     from wave_perception.bag.bagio import bag_topics, open_bag
     from wave_perception.geometry.sea_plane import CameraModel
-    from wave_perception.ros.images import image_to_array, to_gray
+    from wave_perception.ros.images import disparity_to_array, image_to_array, to_gray
     from wave_perception.stereo.matcher import StereoGeometry
     from wave_perception.waves.lines import WaveLineDetector
     from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, TruthBow, TruthWaveArray, WaveLineArray
@@ -897,8 +897,7 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool, cam
                 if source == 'rgb' and stamp not in images:
                     continue
                 dmsg = disp_msgs[stamp]
-                disp = image_to_array(dmsg.image).astype(np.float32)
-                disp = np.where(disp >= dmsg.min_disparity, disp, np.nan).astype(np.float32)
+                disp = disparity_to_array(dmsg)
                 conf = image_to_array(conf_msgs[stamp])
                 if source == 'disparity':
                     image, mask = disp, conf
@@ -957,7 +956,7 @@ def replay_offline(run_bag: str, sim_bag: str, line_overrides: dict, tracker_ove
     from stereo_msgs.msg import DisparityImage
 
     from wave_perception.geometry.sea_plane import CameraModel
-    from wave_perception.ros.images import image_to_array
+    from wave_perception.ros.images import disparity_to_array, image_to_array
     from wave_perception.stereo.matcher import StereoGeometry
     from wave_perception.waves.lines import WaveLineDetector, WaveLineParams
     from wave_perception.waves.tracker import TrackerParams, WaveTracker, measurements_from_lines
@@ -988,8 +987,7 @@ def replay_offline(run_bag: str, sim_bag: str, line_overrides: dict, tracker_ove
     predictions, made, confirmed = [], [], set()
     for stamp in sorted(k for k in data['/stereo/disparity'] if k in data['/stereo/confidence']):
         dmsg = data['/stereo/disparity'][stamp]
-        disp = image_to_array(dmsg.image).astype(np.float32)
-        disp = np.where(disp >= dmsg.min_disparity, disp, np.nan).astype(np.float32)
+        disp = disparity_to_array(dmsg)
         lines_msg = data['/waves/lines'].get(stamp)
         height = lines_msg.camera_height if lines_msg is not None else DEFAULT_CAMERA_HEIGHT_M
         hz = data['/horizon'].get(stamp)

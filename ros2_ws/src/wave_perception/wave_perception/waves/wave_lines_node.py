@@ -33,7 +33,7 @@ from wave_perception.geometry.sea_plane import (
     attitude_from_horizon,
     camera_height_from_disparity,
 )
-from wave_perception.ros.images import image_to_array, to_gray
+from wave_perception.ros.images import disparity_to_array, image_to_array, to_gray
 from wave_perception.ros.messages import stamp_ns
 from wave_perception.ros.node import (
     InputDrops,
@@ -256,8 +256,7 @@ class WaveLinesNode(Node):
             return
         try:
             camera = self._camera(disparity)
-            disp = image_to_array(disparity.image).astype(np.float32)
-            disp = np.where(disp >= disparity.min_disparity, disp, np.nan)
+            disp = disparity_to_array(disparity)
             conf = image_to_array(confidence) if confidence is not None else None
             used, horizon = self.motion.select(stamp, camera)
             camera = self._estimate_height(camera, disp, horizon)

@@ -10,6 +10,7 @@ from __future__ import annotations
 import numpy as np
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
+from stereo_msgs.msg import DisparityImage
 
 #: encoding -> (numpy dtype, channels)
 ENCODINGS: dict[str, tuple[np.dtype, int]] = {
@@ -51,7 +52,7 @@ def image_to_array(msg: Image) -> np.ndarray:
     return arr.astype(arr.dtype.newbyteorder('='), copy=False)
 
 
-def disparity_to_array(msg) -> np.ndarray:
+def disparity_to_array(msg: DisparityImage) -> np.ndarray:
     """A stereo_msgs/DisparityImage's disparities (px, float32), NaN where below its min_disparity
     (the matcher's invalid value)."""
     disp = image_to_array(msg.image).astype(np.float32)

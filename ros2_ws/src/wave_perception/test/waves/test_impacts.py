@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from wave_perception.sim.sea import SeaScenario, SeaSimulation
-from wave_perception.waves.impacts import ImpactScores, Prediction, bow_hits, significant_height
+from wave_perception.waves.impacts import ImpactScores, Prediction, bow_hits, ceiling_predictions, significant_height
 
 T, A, RATE = 4.0, 0.2, 50.0  # s, m, Hz: a regular wave at the bow
 
@@ -126,3 +126,52 @@ def test_eval_reads_what_a_subscriber_reads_from_the_track_messages():
     empty = ImpactScores(min_height_m=0.1)
     score_impacts(empty, {}, bow)
     assert empty.summary()['all']['2']['recall'] == 0.0 and empty.summary()['all']['2']['n_predictions'] == 0
+
+
+def test_the_ceiling_extrapolates_each_crest_at_its_speed_of_the_last_second():
+    """A crest closing at 5 m/s from 20 m predicts its arrival at 4 s once it was seen for 0.8 s; a
+    receding one predicts nothing; the nearest one of a frame is its next impact."""
+    frames = []
+    for k in range(30):
+        s = k * 0.1
+        frames.append((s, [(1, 20.0 - 5.0 * s), (2, 8.0 + 1.0 * s), (3, 30.0 - 5.0 * s)]))
+    preds = ceiling_predictions(frames, history_s=1.0)
+    made = sorted({p.made_s for p in preds})
+    assert made and made[0] == pytest.approx(0.8)  # not before 0.8 s of history
+    assert len(preds) == 2 * len(made)  # crests 1 and 3, never the receding crest 2
+    for p in preds:
+        assert p.hit_s == pytest.approx(4.0, abs=1e-6) or p.hit_s == pytest.approx(6.0, abs=1e-6)
+        assert p.next_impact == (p.hit_s < 5.0)
+    with pytest.raises(ValueError, match='history_s'):
+        ceiling_predictions(frames, history_s=0.0)
+
+
+def test_the_ceiling_of_a_crest_tracker_is_high_in_head_seas_and_lower_in_oblique_ones():
+    """Physics, not bookkeeping: the simulator's own crests on the boat's track, extrapolated at their
+    speed, foresee most of the bow's hits 2 s ahead in long-crested head seas; in seas 60 deg off the
+    bow, where a crest's crossing of the track runs at twice its speed and crest pieces end, fewer come
+    (two 40 s scenes pooled each; per scene 0.77-1.0 and 0.0-0.69 over seeds 7-10)."""
+    precision = {}
+    for heading, spreading in ((0.0, 0.0), (60.0, 20.0)):
+        scores = ImpactScores(min_height_m=0.06)
+        for seed in (7, 8):
+            sc = SeaScenario(
+                hs=0.3,
+                tp=3.0,
+                spreading_deg=spreading,
+                heading_deg=heading,
+                speed=1.0,
+                duration=40.0,
+                seed=seed,
+                camera_height=0.5,
+            )
+            sim = SeaSimulation(sc)
+            bow = sim.bow_samples(0.0, 40.0, 50.0)
+            stamps = np.arange(0.0, 37.0, 0.1)
+            frames = [(float(t), [(w.id, w.range) for w in sim.centreline.waves_at(float(t))]) for t in stamps]
+            scores.add_run(ceiling_predictions(frames), bow.t, bow.elevation, 0.0, float(stamps[-1]))
+        out = scores.summary()['all']['2']
+        assert out['n_predictions'] >= 30, out
+        precision[heading] = out['precision']
+    assert precision[0.0] >= 0.7, precision
+    assert precision[60.0] <= precision[0.0] - 0.1, precision

@@ -10,7 +10,10 @@ takes minutes (60 s scenes); the matrix is a benchmark, not a test.
 
 Targets (issue 18), checked per row: 12 cm rigs at 2 s impact precision >= 0.8, recall >= 0.7,
 median |error| <= 0.3 s; wide rig at 5 s precision >= 0.7, median |error| <= 0.6 s; line
-precision >= 0.9; calm row no confirmed track.
+precision >= 0.9; calm row no confirmed track. Beside them each row prints its ceiling ("ceil P",
+"c med"): the precision and median error a perfect tracker of the simulator's crests at constant
+speed gets at that lead (waves.impacts.ceiling_predictions), so a row shows how much of its gap is
+perception. Its recall is in the JSON but bounds nothing: the truth crests start at 0.3 Hs.
 """
 
 from __future__ import annotations
@@ -160,6 +163,7 @@ def score_row(cond: Condition, run_bag: Path, sim_bag: Path) -> dict:
     lead = cond.lead_s
     a = (im.get('all') or {}).get(lead, {})
     n = (im.get('next_impact') or {}).get(lead, {})
+    c = ((out.get('impacts_ceiling') or {}).get('all') or {}).get(lead, {})
     tr = out['tracks']
     row = {
         'condition': asdict(cond),
@@ -173,6 +177,7 @@ def score_row(cond: Condition, run_bag: Path, sim_bag: Path) -> dict:
         'impact_recall_hits': a.get('n_recall_hits'),
         'next_impact_precision': n.get('precision'),
         'next_impact_median_abs_error_s': n.get('median_abs_error_s'),
+        **_ceiling_keys(c),
         'confirmed_tracks': tr['n_confirmed_tracks'],
         'confirmed_tracks_never_associated': tr['n_confirmed_tracks_never_associated'],
         'camera_height_true_m': left_camera_height(cond),
@@ -181,6 +186,15 @@ def score_row(cond: Condition, run_bag: Path, sim_bag: Path) -> dict:
     }
     row['targets'] = targets(cond, row)
     return row
+
+
+def _ceiling_keys(lead_bin: dict) -> dict:
+    """The row's ceiling: a perfect crest tracker's impacts at the row's lead (waves.impacts)."""
+    return {
+        'ceiling_precision': lead_bin.get('precision'),
+        'ceiling_recall': lead_bin.get('recall'),
+        'ceiling_median_abs_error_s': lead_bin.get('median_abs_error_s'),
+    }
 
 
 def targets(cond: Condition, row: dict) -> dict:
@@ -231,19 +245,19 @@ def offline_row(cond: Condition, work: Path, duration: float, overrides: dict) -
     """A kept row re-scored with the detector and tracker run in-process on its recorded disparity
     (waves.eval.replay_offline, other parameters in overrides: {'wave_lines': {...},
     'wave_tracker': {...}}): impacts and confirmed tracks only, no line scores."""
-    from wave_perception.waves.eval import _read, replay_offline, score_predictions
+    from wave_perception.waves.eval import _read, replay_offline, score_ceiling, score_predictions
     from wave_perception.waves.impacts import ImpactScores
-    from wave_stereo_msgs.msg import TruthBow
+    from wave_stereo_msgs.msg import TruthBow, TruthWaveArray
 
     key = _key(cond, duration)
     run_bag, sim_bag = work / f'run_{key}', work / f'sim_{key}'
     if not (run_bag / 'metadata.yaml').exists():
         raise ValueError(f'{work}: no kept run of {cond.name!r} (run the matrix with --keep first)')
     out = replay_offline(str(run_bag), str(sim_bag), overrides.get('wave_lines', {}), overrides.get('wave_tracker', {}))
-    scores = ImpactScores(min_height_m=cond.min_hit_height_m)
-    score_predictions(
-        scores, out['predictions'], out['made_ns'], _read(str(sim_bag), {'/truth/bow': TruthBow})['/truth/bow']
-    )
+    truth = _read(str(sim_bag), {'/truth/bow': TruthBow, '/truth/waves': TruthWaveArray})
+    scores, ceiling = ImpactScores(min_height_m=cond.min_hit_height_m), ImpactScores(min_height_m=cond.min_hit_height_m)
+    score_predictions(scores, out['predictions'], out['made_ns'], truth['/truth/bow'])
+    score_ceiling(ceiling, truth['/truth/waves'], out['made_ns'], truth['/truth/bow'])
     im = scores.summary()
     a, n = im['all'][cond.lead_s], im['next_impact'][cond.lead_s]
     row = {
@@ -257,6 +271,7 @@ def offline_row(cond: Condition, work: Path, duration: float, overrides: dict) -
         'impact_median_abs_error_s': a['median_abs_error_s'],
         'impact_predictions': a['n_predictions'],
         'next_impact_precision': n['precision'],
+        **_ceiling_keys(ceiling.summary()['all'][cond.lead_s]),
         'confirmed_tracks': len(out['confirmed_ids']),
         'confirmed_tracks_never_associated': None,
         'camera_height_true_m': left_camera_height(cond),
@@ -289,7 +304,7 @@ def _f(x, spec: str = '.2f') -> str:
 def print_rows(rows: list[dict]) -> None:
     print(
         f'{"condition":<34}{"lead":>5}{"line P":>7}{"line R":>7}{"imp P":>7}{"imp R":>7}{"median":>7}'
-        f'{"next P":>7}{"conf":>6}{"phant":>6}{"h true":>7}{"h used":>7}  targets'
+        f'{"next P":>7}{"ceil P":>7}{"c med":>7}{"conf":>6}{"phant":>6}{"h true":>7}{"h used":>7}  targets'
     )
     for r in rows:
         c = r['condition']
@@ -306,7 +321,8 @@ def print_rows(rows: list[dict]) -> None:
         print(
             f'{c["name"]:<34}{r["lead_s"]:>5g}{_f(r["line_precision"]):>7}{_f(r["line_recall"]):>7}'
             f'{_f(r["impact_precision"]):>7}{_f(r["impact_recall"]):>7}{_f(r["impact_median_abs_error_s"]):>7}'
-            f'{_f(r["next_impact_precision"]):>7}{r["confirmed_tracks"]:>6}{_f(phantoms, "d"):>6}'
+            f'{_f(r["next_impact_precision"]):>7}{_f(r.get("ceiling_precision")):>7}{_f(r.get("ceiling_median_abs_error_s")):>7}'
+            f'{r["confirmed_tracks"]:>6}{_f(phantoms, "d"):>6}'
             f'{_f(r["camera_height_true_m"]):>7}{_f(r["camera_height_used_m"]):>7}  {text}'
         )
 

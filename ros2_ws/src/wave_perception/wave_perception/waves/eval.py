@@ -18,6 +18,9 @@ left images and camera_info for the detector's inputs side by side.  Output: a J
   waves (a wave's samples in consecutive frames are not independent), coverage, and the
   constant-velocity floor (what exact range and speed would miss by); height error, phantom
   tracks, id switches.
+* Impacts (``/truth/bow`` in SIM_BAG): every prediction a subscriber reads, judged by the water
+  at the bow (:mod:`waves.impacts`); beside it ``impacts_ceiling``, the same score of a perfect
+  crest tracker on the same frames (the truth crests on the track at constant speed).
 * By input: the detector run here on the recorded disparity, confidence and grey image.
 * Pooling (:func:`evaluate_runs`): counts summed, TTI samples binned together, ids kept per run.
 
@@ -36,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from wave_perception.geometry.sea_plane import DEFAULT_CAMERA_HEIGHT_M
-from wave_perception.waves.impacts import ImpactScores, Prediction
+from wave_perception.waves.impacts import ImpactScores, Prediction, ceiling_predictions
 
 TTI_CENTRES = (1.0, 2.0, 3.0, 5.0, 10.0)  # s
 TTI_KEYS = ('1', '2', '3', '5', '10')
@@ -650,6 +653,7 @@ class _Pool:
     shifted: LineScores = field(init=False)  # the same lines moved off their crests
     tracks: TrackScores = field(init=False)
     impacts: ImpactScores = field(init=False)
+    ceiling: ImpactScores = field(init=False)  # a perfect crest tracker on the same frames
     sources: dict = field(default_factory=dict)  # source -> LineScores of the offline detector
     no_horizon: dict = field(default_factory=dict)  # source -> frames without a horizon
     floor_frames: list = field(default_factory=list)  # truth waves of every scored track frame
@@ -659,10 +663,13 @@ class _Pool:
     def __post_init__(self) -> None:
         self.recorded, self.shifted = LineScores(self.params), LineScores(self.params)
         self.tracks = TrackScores(self.params)
-        self.impacts = ImpactScores(
-            min_height_m=self.params.min_hit_height_m,
-            tolerance_s=self.params.impact_tolerance_s,
-            half_width_s=self.params.tti_half_width_s,
+        self.impacts, self.ceiling = (
+            ImpactScores(
+                min_height_m=self.params.min_hit_height_m,
+                tolerance_s=self.params.impact_tolerance_s,
+                half_width_s=self.params.tti_half_width_s,
+            )
+            for _ in range(2)
         )
 
 
@@ -851,6 +858,7 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool, cam
 
     if bow:
         score_impacts(pool.impacts, data['/waves/tracks'], bow)
+        score_ceiling(pool.ceiling, truth, sorted(data['/waves/tracks']), bow)
     pool.floor_frames.extend(truth[st].waves for st in sorted(data['/waves/tracks']) if st in truth)
     pool.heights.extend(h for h in heights.values() if math.isfinite(h))
     pool.runs.append(
@@ -932,6 +940,18 @@ def predictions_from_tracks(track_msgs: dict) -> list[Prediction]:
 def score_impacts(scores: ImpactScores, track_msgs: dict, bow_msgs: dict) -> None:
     """Score one run's /waves/tracks against its /truth/bow (stamp ns -> TruthBow)."""
     score_predictions(scores, predictions_from_tracks(track_msgs), sorted(track_msgs), bow_msgs)
+
+
+def score_ceiling(scores: ImpactScores, truth_msgs: dict, made_ns: list[int], bow_msgs: dict) -> None:
+    """Score the perfect crest tracker (waves.impacts.ceiling_predictions) on the truth crests
+    (stamp ns -> TruthWaveArray) of the frames a subscriber listened over (made_ns, sorted)."""
+    span = (made_ns[0], made_ns[-1]) if made_ns else (0, -1)
+    frames = (
+        (st * 1e-9, [(int(w.id), float(w.range)) for w in truth_msgs[st].waves])
+        for st in sorted(truth_msgs)
+        if span[0] <= st <= span[1]
+    )
+    score_predictions(scores, ceiling_predictions(frames), made_ns, bow_msgs)
 
 
 def score_predictions(scores: ImpactScores, predictions: list[Prediction], made_ns: list[int], bow_msgs: dict) -> None:
@@ -1056,6 +1076,8 @@ def _pooled_metrics(pool: _Pool) -> dict:
         'tracks': trk_sum,
         # judged by the water at the bow (/truth/bow): every prediction a subscriber reads, phantoms too
         'impacts': pool.impacts.summary() if pool.impacts.bow_hs_m else None,
+        # the same frames, a perfect crest tracker: the simulator's crests on the track at constant speed
+        'impacts_ceiling': pool.ceiling.summary() if pool.ceiling.bow_hs_m else None,
         'max_range_m': params.max_range_m,
         'match': {
             'max_dist_px': params.max_dist_px,
@@ -1175,24 +1197,26 @@ def print_table(out: dict) -> None:
         f'|speed error| median {_fmt(tr["closing_speed_abs_error_median"], ".2f")} m/s, '
         f'|range error| median {_fmt(tr["track_range_abs_error_median_m"], ".2f")} m'
     )
-    im = out.get('impacts')
+    im, ceil = out.get('impacts'), out.get('impacts_ceiling') or {}
     if im:
         print(
             f'impacts judged by the water at the bow (hits: crests of waves >= {im["min_hit_height_m"]:g} m, '
             f'{im["n_hits"]}; recall on waves >= 0.5 Hs, {im["n_recall_hits"]}; right within '
-            f'{im["tolerance_s"]:g} s); every confirmed approaching track / the next impact only'
+            f'{im["tolerance_s"]:g} s); every confirmed approaching track / the next impact only / the '
+            f"ceiling (the simulator's crests on the track at constant speed)"
         )
         print(
             f'  {"lead":<8}{"n":>7}{"precision":>10}{"median":>8}{"recall":>8}   {"n":>7}{"precision":>10}'
-            f'{"median":>8}{"recall":>8}'
+            f'{"median":>8}{"recall":>8}   {"ceiling P":>9}{"R":>6}'
         )
         for k, a in im['all'].items():
             b = im['next_impact'][k]
+            c = (ceil.get('all') or {}).get(k, {})
             print(
                 f'  {k + " s":<8}{a["n_predictions"]:>7}{_fmt(a["precision"], ".2f"):>10}'
                 f'{_fmt(a["median_abs_error_s"], ".2f"):>8}{_fmt(a["recall"], ".2f"):>8}   {b["n_predictions"]:>7}'
                 f'{_fmt(b["precision"], ".2f"):>10}{_fmt(b["median_abs_error_s"], ".2f"):>8}'
-                f'{_fmt(b["recall"], ".2f"):>8}'
+                f'{_fmt(b["recall"], ".2f"):>8}   {_fmt(c.get("precision"), ".2f"):>9}{_fmt(c.get("recall"), ".2f"):>6}'
             )
 
 

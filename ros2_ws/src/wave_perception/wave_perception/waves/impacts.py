@@ -16,12 +16,19 @@ its time to impact, ``lead_s`` ahead. Scored by lead-time bin (s):
 
 The same metrics for the "next impact" alone (the track each message names as next).
 Times are in seconds on one clock (the message stamps and the bow samples' stamps).
+
+The ceiling (:func:`ceiling_predictions`) scores, the same way, a perfect crest tracker: the
+simulator's own crests on the boat's track (``/truth/waves``, maxima of the physical surface along
+the centreline), each extrapolated at the closing speed it had over the last second. What it
+misses, no tracker of crests at constant velocity can get: crests that fade in their wave group,
+change speed or leave the track before they reach the bow.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections import deque
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -83,6 +90,38 @@ def bow_hits(t: Sequence[float], eta: Sequence[float], min_height_m: float) -> l
                 crest = float(b - 0.25 * (a - c) * off)
         hits.append(Hit(t_peak, crest, float(height)))
     return hits
+
+
+def ceiling_predictions(
+    frames: Iterable[tuple[float, Sequence[tuple[int, float]]]], history_s: float = 1.0
+) -> list[Prediction]:
+    """Predicted hits of a perfect crest tracker: frames are (stamp s, [(crest id, range m), ...]) in
+    time order; each crest seen over at least 0.8 history_s predicts a hit at stamp + range / speed,
+    speed = the closing speed (m/s) of a least-squares line through its ranges of the last
+    history_s, if positive. The nearest hit of each frame is its next impact. Memory: the crests of
+    the last history_s only."""
+    if not history_s > 0:
+        raise ValueError(f'ceiling_predictions: history_s must be > 0, got {history_s}')
+    seen: dict[int, deque] = {}
+    out: list[Prediction] = []
+    for stamp_s, crests in frames:
+        frame: list[tuple[float, float]] = []
+        for crest_id, range_m in crests:
+            hist = seen.setdefault(int(crest_id), deque())
+            hist.append((float(stamp_s), float(range_m)))
+            while hist[0][0] < stamp_s - history_s - 1e-6:
+                hist.popleft()
+            if len(hist) < 2 or hist[-1][0] - hist[0][0] < 0.8 * history_s:
+                continue
+            t, r = np.array(hist).T
+            speed = -float(np.polyfit(t - t[-1], r, 1)[0])
+            if speed > 0 and range_m > 0:
+                frame.append((float(stamp_s), float(stamp_s) + float(range_m) / speed))
+        for crest_id in [k for k, h in seen.items() if h[-1][0] < stamp_s - history_s]:
+            del seen[crest_id]
+        nearest = min((h for _, h in frame), default=None)
+        out.extend(Prediction(made, hit, hit == nearest) for made, hit in frame)
+    return out
 
 
 def significant_height(eta: Sequence[float]) -> float:

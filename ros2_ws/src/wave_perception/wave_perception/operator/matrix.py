@@ -241,6 +241,10 @@ def run_row(cond: Condition, work: Path, duration: float, graph_path: Path | Non
     return row
 
 
+class MissingRun(ValueError):
+    """A row asked for offline whose graph run was not kept."""
+
+
 def offline_row(cond: Condition, work: Path, duration: float, overrides: dict) -> dict:
     """A kept row re-scored with the detector and tracker run in-process on its recorded disparity
     (waves.eval.replay_offline, other parameters in overrides: {'wave_lines': {...},
@@ -252,7 +256,7 @@ def offline_row(cond: Condition, work: Path, duration: float, overrides: dict) -
     key = _key(cond, duration)
     run_bag, sim_bag = work / f'run_{key}', work / f'sim_{key}'
     if not (run_bag / 'metadata.yaml').exists():
-        raise ValueError(f'{work}: no kept run of {cond.name!r} (run the matrix with --keep first)')
+        raise MissingRun(f'{work}: no kept run of {cond.name!r} (run the matrix with --keep first)')
     out = replay_offline(str(run_bag), str(sim_bag), overrides.get('wave_lines', {}), overrides.get('wave_tracker', {}))
     truth = _read(str(sim_bag), {'/truth/bow': TruthBow, '/truth/waves': TruthWaveArray})
     scores, ceiling = ImpactScores(min_height_m=cond.min_hit_height_m), ImpactScores(min_height_m=cond.min_hit_height_m)
@@ -372,17 +376,23 @@ def main(argv: list[str]) -> int:
     if args.duration is not None and not args.duration > 0:
         raise ValueError(f'--duration must be > 0 s, got {args.duration}')
     if args.offline:
-        rows = []
+        rows, missing = [], []
         for k, cond in enumerate(conds, 1):
             print(f'wave eval matrix: offline {k}/{len(conds)} {cond.name}', file=sys.stderr)
-            rows.append(offline_row(cond, args.work, args.duration or cond.duration, overrides))
+            try:
+                rows.append(offline_row(cond, args.work, args.duration or cond.duration, overrides))
+            except MissingRun as e:  # the other rows still count
+                print(f'wave eval matrix: skipped: {e}', file=sys.stderr)
+                missing.append(cond.name)
         if args.json:
             args.json.parent.mkdir(parents=True, exist_ok=True)
             args.json.write_text(
                 json.dumps({'set': args.set, 'offline': overrides, 'rows': rows}, indent=1, default=float)
             )
         print_rows(rows)
-        return 0
+        if missing:
+            print(f'wave eval matrix: no kept run of {len(missing)} row(s): {", ".join(missing)}', file=sys.stderr)
+        return 1 if missing else 0
     args.work.mkdir(parents=True, exist_ok=True)
     # offline replays on a domain of their own: two matrices (or a live graph) must not hear each other
     from wave_perception.operator.domains import acquire_domain_id

@@ -68,7 +68,7 @@ def test_command_line(capsys):
         main(['--rows', '1', '--duration', '0'])
 
 
-def test_offline_parameters_and_a_missing_run(tmp_path):
+def test_offline_parameters_and_a_missing_run(tmp_path, capsys):
     assert parse_overrides(['wave_tracker.confirm_hits=5', 'wave_lines.disparity_band_px=[2, 8]']) == {
         'wave_tracker': {'confirm_hits': 5},
         'wave_lines': {'disparity_band_px': [2, 8]},
@@ -77,5 +77,7 @@ def test_offline_parameters_and_a_missing_run(tmp_path):
         parse_overrides(['horizon.x=1'])
     with pytest.raises(ValueError, match='needs --offline'):
         main(['--param', 'wave_tracker.confirm_hits=5'])
-    with pytest.raises(ValueError, match='run the matrix with --keep first'):
-        main(['--set', 'tuning', '--rows', '1', '--offline', '--work', str(tmp_path)])
+    # rows without a kept run are skipped, each with one line; the command fails
+    assert main(['--set', 'tuning', '--rows', '1,2', '--offline', '--work', str(tmp_path)]) == 1
+    err = capsys.readouterr().err
+    assert err.count('run the matrix with --keep first') == 2 and 'no kept run of 2 row(s)' in err

@@ -429,3 +429,18 @@ def test_bad_input_raises_value_error():
 def test_benchmark_returns_numbers():
     out = lines_benchmark(n_frames=3)
     assert out['detector_ms'] > 0 and out['tracker_ms'] > 0 and out['lines_per_frame'] >= 2
+
+
+def test_the_detector_camera_from_the_pair_projections():
+    """CameraInfo.p of both cameras: the pinhole of the first, the disparity axis from where the second sits."""
+    from wave_perception.stereo.matcher import rectified_camera_pair
+
+    for vertical, axis in ((False, 'u'), (True, 'v')):
+        first, second = rectified_camera_pair(500.0, 510.0, 320.0, 180.0, 0.12, 640, 360, vertical=vertical)
+        cam = wl.camera_from_projections(first.P.ravel(), second.P.ravel(), 0.12, 0.8, 0.01, -0.1)
+        assert (cam.fx, cam.fy, cam.cx, cam.cy) == (500.0, 510.0, 320.0, 180.0)
+        assert cam.disparity_axis == axis and cam.baseline == 0.12 and cam.camera_height == 0.8
+        assert (cam.nominal_roll, cam.nominal_pitch) == (0.01, -0.1)
+    assert wl.camera_from_projections(first.P.ravel(), None, -0.12, 0.8).disparity_axis == 'u'
+    with pytest.raises(ValueError, match='swap the cameras'):
+        wl.camera_from_projections(second.P.ravel(), first.P.ravel(), 0.12, 0.8)

@@ -18,13 +18,10 @@ left images and camera_info for the detector's inputs side by side.  Output: a J
   waves (a wave's samples in consecutive frames are not independent), coverage, and the
   constant-velocity floor (what exact range and speed would miss by); height error, phantom
   tracks, id switches.
-* Impacts (``/truth/bow`` in SIM_BAG): every prediction a subscriber reads, judged by the water
-  at the bow (:mod:`waves.impacts`); beside it ``impacts_ceiling``, the same score of a perfect
-  crest tracker on the same frames (the truth crests on the track at constant speed).
+* Impacts: every prediction a subscriber reads, judged by the water at the bow (``/truth/bow``,
+  :mod:`waves.impacts`), and ``impacts_ceiling``: a perfect crest tracker on the same frames.
 * By input: the detector run here on the recorded disparity, confidence and grey image.
-* Pooling (:func:`evaluate_runs`): counts summed, TTI samples binned together, ids kept per run.
-
-Every definition in full: docs/waves.md#evaluation.
+Pooling (:func:`evaluate_runs`) and every definition in full: docs/waves.md#evaluation.
 """
 
 from __future__ import annotations
@@ -704,10 +701,8 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool, cam
     from stereo_msgs.msg import DisparityImage
 
     from wave_perception.bag.bagio import bag_topics, open_bag
-    from wave_perception.geometry.sea_plane import CameraModel
     from wave_perception.ros.images import disparity_to_array, image_to_array, to_gray
-    from wave_perception.stereo.matcher import StereoGeometry
-    from wave_perception.waves.lines import WaveLineDetector
+    from wave_perception.waves.lines import WaveLineDetector, camera_from_projections
     from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, TruthBow, TruthWaveArray, WaveLineArray
 
     params = pool.params
@@ -760,33 +755,25 @@ def _score_run(pool: _Pool, bag: str, input_bag: str | None, by_input: bool, cam
         if camera_height is not None
         else (np.median(used) if used else (yaml_values.get('camera_height') or DEFAULT_CAMERA_HEIGHT_M))
     )
-    axis = 'u'
     if info is not None:
-        fx, fy, cx, cy = info.p[0], info.p[5], info.p[2], info.p[6]
-        if rinfo is not None:
-            axis = 'v' if StereoGeometry.from_projections(info.p, rinfo.p).vertical else 'u'
+        left_p, right_p = info.p, None if rinfo is None else rinfo.p
         camera_source = 'camera_info'
     else:
-        if any_disp is not None:
-            w, hh = any_disp.image.width, any_disp.image.height
-            fx = fy = float(any_disp.f)
-        else:
+        if any_disp is None:
             raise ValueError(
                 f'{bag}: no camera_info and no /stereo/disparity to take the camera from (pass --input SIM_BAG)'
             )
-        cx, cy = (w - 1) / 2.0, (hh - 1) / 2.0
+        f, w, hh = float(any_disp.f), any_disp.image.width, any_disp.image.height
+        left_p, right_p = [f, 0.0, (w - 1) / 2.0, 0.0, 0.0, f, (hh - 1) / 2.0, 0.0, 0.0, 0.0, 1.0, 0.0], None
         camera_source = 'disparity f, principal point at the image centre'
-    baseline = float(any_disp.t) if any_disp is not None else 0.12
-    camera = CameraModel(
-        fx,
-        fy,
-        cx,
-        cy,
-        abs(baseline) if baseline else 0.12,
+    baseline = float(any_disp.t) if any_disp is not None else 0.0
+    camera = camera_from_projections(
+        left_p,
+        right_p,
+        baseline or 0.12,
         h_nominal,
         math.radians(float(yaml_values.get('nominal_roll_deg', 0.0))),
         math.radians(float(yaml_values.get('nominal_pitch_deg', -8.0))),
-        axis,
     )
 
     thorizon = data['/truth/horizon']
@@ -975,10 +962,8 @@ def replay_offline(run_bag: str, sim_bag: str, line_overrides: dict, tracker_ove
     from sensor_msgs.msg import CameraInfo, Image
     from stereo_msgs.msg import DisparityImage
 
-    from wave_perception.geometry.sea_plane import CameraModel
     from wave_perception.ros.images import disparity_to_array, image_to_array
-    from wave_perception.stereo.matcher import StereoGeometry
-    from wave_perception.waves.lines import WaveLineDetector, WaveLineParams
+    from wave_perception.waves.lines import WaveLineDetector, WaveLineParams, camera_from_projections
     from wave_perception.waves.tracker import TrackerParams, WaveTracker, measurements_from_lines
     from wave_stereo_msgs.msg import HorizonLine, WaveLineArray
 
@@ -998,7 +983,6 @@ def replay_offline(run_bag: str, sim_bag: str, line_overrides: dict, tracker_ove
     right = next(iter(info['/stereo/right/camera_info'].values()), None)
     if left is None or right is None:
         raise ValueError(f'{sim_bag}: no stereo camera_info')
-    axis = 'v' if StereoGeometry.from_projections(left.p, right.p).vertical else 'u'
     line_values = _node_config('wave_lines')
     detector = WaveLineDetector(_params_of(WaveLineParams, line_values, line_overrides, source='disparity'))
     tracker = WaveTracker(_params_of(TrackerParams, _node_config('wave_tracker'), tracker_overrides))
@@ -1011,9 +995,7 @@ def replay_offline(run_bag: str, sim_bag: str, line_overrides: dict, tracker_ove
         lines_msg = data['/waves/lines'].get(stamp)
         height = lines_msg.camera_height if lines_msg is not None else DEFAULT_CAMERA_HEIGHT_M
         hz = data['/horizon'].get(stamp)
-        camera = CameraModel(
-            left.p[0], left.p[5], left.p[2], left.p[6], float(dmsg.t), float(height), roll0, pitch0, axis
-        )
+        camera = camera_from_projections(left.p, right.p, dmsg.t, height, roll0, pitch0)
         result = detector.detect(
             disp,
             image_to_array(data['/stereo/confidence'][stamp]),

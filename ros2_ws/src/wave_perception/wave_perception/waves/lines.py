@@ -43,6 +43,7 @@ from wave_perception.geometry.sea_plane import (
     range_from_disparity,
     sea_point,
 )
+from wave_perception.stereo.matcher import StereoGeometry
 from wave_perception.waves import line_segments
 
 # WaveLine.msg constants
@@ -243,6 +244,28 @@ class WaveLineParams:
                 f'params: disparity_read_px must lie in [0, {b1}] (no farther below the line '
                 f'than the band reaches), got {self.disparity_read_px}'
             )
+
+
+# --------------------------------------------------------------------------- the detector's camera
+def camera_from_projections(
+    left_p,
+    right_p,
+    baseline_m: float,
+    camera_height_m: float,
+    nominal_roll: float = 0.0,
+    nominal_pitch: float = 0.0,
+) -> CameraModel:
+    """The rectified first camera over the sea from the pair's 3x4 projections (CameraInfo.p, 12
+    numbers row-major; right_p None: a horizontal rig): the pinhole of the first P, disparity along v
+    when the second camera sits below the first.  baseline_m: m (DisparityImage.t); camera_height_m:
+    m above mean water; nominal attitude in rad (geometry.sea_plane conventions)."""
+    axis = 'u'
+    if right_p is not None:
+        axis = 'v' if StereoGeometry.from_projections(left_p, right_p).vertical else 'u'
+    p = [float(x) for x in left_p]
+    return CameraModel(
+        p[0], p[5], p[2], p[6], abs(float(baseline_m)), float(camera_height_m), nominal_roll, nominal_pitch, axis
+    )
 
 
 # --------------------------------------------------------------------------- helpers

@@ -44,8 +44,7 @@ from wave_perception.ros.node import (
     run_node,
 )
 from wave_perception.ros.qos import input_queue_depth, sensor_input_qos, stage_qos
-from wave_perception.stereo.matcher import StereoGeometry
-from wave_perception.waves.lines import WaveLineDetector, WaveLineParams, warm_up
+from wave_perception.waves.lines import WaveLineDetector, WaveLineParams, camera_from_projections, warm_up
 from wave_perception.waves.motion_reference import HorizonWait, MotionReference
 from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray, WaveLine, WaveLineArray
 
@@ -222,14 +221,12 @@ class WaveLinesNode(Node):
         left, right = self.infos['left'], self.infos['right']
         if left is None:
             raise ValueError('no stereo/left/camera_info yet')
-        axis = 'u'
-        if right is not None:
-            axis = 'v' if StereoGeometry.from_projections(left.p, right.p).vertical else 'u'
-        fx, fy, cx, cy = left.p[0], left.p[5], left.p[2], left.p[6]
         height = self.camera_height
         if self.height_filter is not None:
             height = self.height_filter.value if math.isfinite(self.height_filter.value) else DEFAULT_CAMERA_HEIGHT_M
-        return CameraModel(fx, fy, cx, cy, float(disparity.t), height, self.nominal_roll, self.nominal_pitch, axis)
+        return camera_from_projections(
+            left.p, None if right is None else right.p, disparity.t, height, self.nominal_roll, self.nominal_pitch
+        )
 
     def _estimate_height(self, camera: CameraModel, disp: np.ndarray, horizon) -> CameraModel:
         """The camera with its height updated from this frame's sea plane (camera_height 0)."""

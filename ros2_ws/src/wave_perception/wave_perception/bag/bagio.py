@@ -23,6 +23,7 @@ from rosbags.interfaces import (
 )
 from rosbags.rosbag2 import Reader, StoragePlugin, Writer
 from rosbags.rosbag2.enums import CompressionFormat, CompressionMode
+from rosbags.rosbag2.storage_mcap import McapWriter
 from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
 __all__ = [
@@ -282,10 +283,54 @@ def shift_header_stamp(cdr: bytes, shift_ns: int) -> bytes:
     return cdr[:4] + sec.to_bytes(4, 'little', signed=True) + nsec.to_bytes(4, 'little') + cdr[12:]
 
 
-class BagWriter:
-    """Write a rosbag2 v9 MCAP bag (zstd-compressed chunks) with message definitions embedded."""
+#: chunk size and zstd settings of ``BagWriter(large_chunks=True)``
+LARGE_CHUNK_BYTES = 64 * 2**20
+LARGE_CHUNK_ZSTD_LEVEL = 3
+LARGE_CHUNK_WINDOW_LOG = 25  # a 32 MB match window: longer than one full-HD stereo frame
 
-    def __init__(self, path: str | os.PathLike[str], *, compress: bool = True) -> None:
+
+class _LargeChunkMcapWriter(McapWriter):
+    """rosbags' MCAP storage with chunks of ``LARGE_CHUNK_BYTES`` and a long-window zstd.
+
+    rosbags closes a chunk every ~1 MB, so a camera whose background does not change (a wave
+    tank) stores it again in every frame. A chunk of several frames compressed with long-distance
+    matching over a window longer than a frame keeps only what changed, in one pass and with
+    memory bounded by one chunk (docs/tank.md#streaming-tank-simulator).
+    """
+
+    def __init__(self, path: Path, compression: CompressionMode) -> None:
+        super().__init__(path, compression)
+        self._closing = False
+        if compression == CompressionMode.STORAGE:
+            import zstandard
+
+            params = zstandard.ZstdCompressionParameters.from_level(
+                LARGE_CHUNK_ZSTD_LEVEL, window_log=LARGE_CHUNK_WINDOW_LOG, enable_ldm=True
+            )
+            self.compressor = zstandard.ZstdCompressor(compression_params=params).compress
+
+    def close_chunk(self) -> None:
+        if self._closing or self.chunk.bio.tell() >= LARGE_CHUNK_BYTES:
+            super().close_chunk()
+
+    def close(self, version: int, metadata: str) -> None:
+        self._closing = True
+        super().close(version, metadata)
+
+
+class _LargeChunkWriter(Writer):
+    STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: _LargeChunkMcapWriter}
+
+
+class BagWriter:
+    """Write a rosbag2 v9 MCAP bag (zstd-compressed chunks) with message definitions embedded.
+
+    ``large_chunks``: 64 MB chunks with a long-window zstd instead of rosbags' ~1 MB ones, for
+    camera streams with a static background (the tank simulator); a reader then holds up to a
+    chunk in memory, and a crashed writer loses up to a chunk, so live recordings keep the default.
+    """
+
+    def __init__(self, path: str | os.PathLike[str], *, compress: bool = True, large_chunks: bool = False) -> None:
         self.path = Path(path)
         if self.path.suffix == '.mcap':
             # rosbag2 bags are directories (metadata.yaml + the .mcap); name it without the suffix
@@ -294,7 +339,8 @@ class BagWriter:
             raise BagError(f'{self.path}: exists already, not overwriting')
         if not self.path.parent.exists():
             self.path.parent.mkdir(parents=True)
-        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        writer = _LargeChunkWriter if large_chunks else Writer
+        self._writer = writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         if compress:
             self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         self._writer.open()
@@ -340,62 +386,3 @@ class BagWriter:
     def __exit__(self, *exc: object) -> None:
         self.close()
 
-
-def compact_bag(
-    bag: str | os.PathLike[str], chunk_bytes: int = 64 * 2**20, level: int = 9, window_log: int = 25
-) -> tuple[int, int]:
-    """Rewrite a rosbag2 MCAP bag's file with large zstd chunks and a long match window.
-
-    rosbag2 writers close a chunk every ~1 MB, so a camera whose background does not change
-    (a wave tank) stores it again in every frame. Larger chunks and a window longer than a
-    frame let zstd keep only what changed. Messages, schemas, channels (with their QoS
-    metadata) and metadata records are copied unchanged; metadata.yaml stays valid.
-    Returns (bytes before, bytes after). The result needs a zstd decoder that accepts a
-    2**window_log window for one-shot frames (every MCAP reader used here does).
-    """
-    import zstandard
-    from mcap import writer as mcap_writer
-    from mcap.reader import make_reader
-
-    directory = Path(bag)
-    files = sorted(directory.glob('*.mcap'))
-    if len(files) != 1:
-        raise BagError(f'{directory}: compacting needs exactly one .mcap file, found {len(files)}')
-    src = files[0]
-    tmp = src.with_suffix('.mcap.tmp')
-    params = zstandard.ZstdCompressionParameters.from_level(level, window_log=window_log)
-    compressor = zstandard.ZstdCompressor(compression_params=params)
-
-    class _Zstd:  # what mcap's Writer calls as zstandard.compress
-        @staticmethod
-        def compress(data: bytes) -> bytes:
-            return compressor.compress(data)
-
-    saved = mcap_writer.zstandard
-    mcap_writer.zstandard = _Zstd
-    try:
-        with open(src, 'rb') as fin, open(tmp, 'wb') as fout:
-            reader = make_reader(fin)
-            header = reader.get_header()
-            out = mcap_writer.Writer(fout, chunk_size=chunk_bytes, compression=mcap_writer.CompressionType.ZSTD)
-            out.start(profile=header.profile, library=header.library)
-            summary = reader.get_summary()
-            schema_ids, channel_ids = {}, {}
-            for sid, schema in summary.schemas.items():
-                schema_ids[sid] = out.register_schema(schema.name, schema.encoding, schema.data)
-            for cid, ch in summary.channels.items():
-                channel_ids[cid] = out.register_channel(
-                    ch.topic, ch.message_encoding, schema_ids.get(ch.schema_id, 0), ch.metadata
-                )
-            for _, channel, message in reader.iter_messages(log_time_order=False):
-                out.add_message(
-                    channel_ids[channel.id], message.log_time, message.data, message.publish_time, message.sequence
-                )
-            for record in reader.iter_metadata():
-                out.add_metadata(record.name, record.metadata)
-            out.finish()
-    finally:
-        mcap_writer.zstandard = saved
-    before, after = src.stat().st_size, tmp.stat().st_size
-    tmp.replace(src)
-    return before, after

@@ -1,14 +1,17 @@
-"""sensor_msgs/Image <-> numpy and CameraInfo from calibrations, without cv_bridge (not a pip wheel).
+"""sensor_msgs/Image and CompressedImage <-> numpy, CameraInfo from calibrations, without
+cv_bridge (not a pip wheel).
 
 Uses the message classes only (no rclpy), so nodes, the simulator's bag writer and tests
 share one conversion. Images are HxW (mono, 32FC1) or HxWx3 (colour, channel order as the
-encoding says); rows are copied out when ``step`` has padding.
+encoding says); rows are copied out when ``step`` has padding. Compressed images follow
+image_transport's ``compressed`` plugin: JPEG or PNG of 8-bit colour, ``format`` like
+``rgb8; jpeg compressed bgr8``.
 """
 
 from __future__ import annotations
 
 import numpy as np
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 from stereo_msgs.msg import DisparityImage
 
@@ -76,6 +79,72 @@ def array_to_image(array: np.ndarray, encoding: str, header: Header | None = Non
     msg.step = msg.width * channels * dtype.itemsize
     msg.data = arr.tobytes()
     return msg
+
+
+#: image formats a CompressedImage can hold here -> the file extension OpenCV encodes with
+COMPRESSED_FORMATS = {'jpeg': '.jpg', 'png': '.png'}
+
+
+def array_to_compressed(
+    array: np.ndarray, encoding: str, fmt: str, jpeg_quality: int = 95, header: Header | None = None
+) -> CompressedImage:
+    """A CompressedImage of an 8-bit colour ``array`` (``encoding`` rgb8 or bgr8) as JPEG or PNG.
+
+    ``format`` is written as image_transport's compressed publisher writes it
+    (``rgb8; jpeg compressed bgr8``); ``jpeg_quality`` 1..100 (ignored for PNG).
+    """
+    import cv2
+
+    if fmt not in COMPRESSED_FORMATS:
+        raise ImageError(f'unsupported compressed format {fmt!r} (one of {", ".join(COMPRESSED_FORMATS)})')
+    if encoding not in ('rgb8', 'bgr8'):
+        raise ImageError(f'compressing needs rgb8 or bgr8, got {encoding!r}')
+    if not (1 <= int(jpeg_quality) <= 100):
+        raise ImageError(f'JPEG quality must lie in 1..100, got {jpeg_quality}')
+    arr = np.asarray(array)
+    if arr.dtype != np.uint8 or arr.ndim != 3 or arr.shape[2] != 3:
+        raise ImageError(f'compressing needs an HxWx3 uint8 array, got {arr.dtype} {arr.shape}')
+    bgr = arr[..., ::-1] if encoding == 'rgb8' else arr
+    opts = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)] if fmt == 'jpeg' else [cv2.IMWRITE_PNG_COMPRESSION, 3]
+    ok, buf = cv2.imencode(COMPRESSED_FORMATS[fmt], np.ascontiguousarray(bgr), opts)
+    if not ok:
+        raise ImageError(f'OpenCV could not encode a {arr.shape} image as {fmt}')
+    msg = CompressedImage(format=f'{encoding}; {fmt} compressed bgr8')
+    if header is not None:
+        msg.header = header
+    msg.data = buf.tobytes()
+    return msg
+
+
+def _complete(data: np.ndarray, fmt: str) -> bool:
+    """True if a JPEG ends with its EOI marker, a PNG with its IEND chunk (libjpeg decodes a
+    truncated JPEG without an error, filling the missing rows with grey)."""
+    if fmt == 'jpeg':
+        return data.size > 4 and data[0] == 0xFF and data[1] == 0xD8 and data[-2] == 0xFF and data[-1] == 0xD9
+    return data.size > 20 and bytes(data[-8:-4]) == b'IEND'
+
+
+def compressed_to_rgb(msg: CompressedImage) -> np.ndarray:
+    """The pixels of a JPEG or PNG CompressedImage as HxWx3 uint8 RGB.
+
+    Raises ImageError (one line) for an unknown format, a truncated or corrupt file, or a PNG
+    that is not 8-bit colour (grey, 16-bit, with alpha).
+    """
+    import cv2
+
+    fmt = msg.format.split(';')[-1].strip().split(' ')[0].lower() if msg.format else ''
+    if fmt not in COMPRESSED_FORMATS:
+        raise ImageError(f'unsupported compressed format {msg.format!r} (want jpeg or png)')
+    data = np.frombuffer(msg.data, dtype=np.uint8)
+    if not _complete(data, fmt):
+        raise ImageError(f'truncated or corrupt {fmt} frame ({data.size} bytes)')
+    img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
+    if img is None:
+        raise ImageError(f'corrupt {fmt} frame ({data.size} bytes): OpenCV cannot decode it')
+    if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
+        depth = f'{img.dtype.itemsize * 8}-bit, {1 if img.ndim == 2 else img.shape[2]} channel(s)'
+        raise ImageError(f'{fmt} frame is {depth}: need 8-bit colour (3 channels)')
+    return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)  # OpenCV decodes to BGR, whatever the source encoding
 
 
 def to_gray(image: np.ndarray, encoding: str) -> np.ndarray:

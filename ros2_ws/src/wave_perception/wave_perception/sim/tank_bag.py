@@ -1,7 +1,9 @@
 """``./wave sim tank``: seed 000's Test C wave tank as a rosbag2 MCAP bag, with truth.
 
 Topics (bag time = capture stamp):
-  /tank/left/image_raw, /tank/right/image_raw       sensor_msgs/Image rgb8 (rectified), sensor QoS
+  /tank/left/image_raw, /tank/right/image_raw       sensor_msgs/Image rgb8 (rectified), sensor QoS;
+      with --image-format jpeg|png instead /tank/{left,right}/image_raw/compressed,
+      sensor_msgs/CompressedImage (image_transport's compressed topic and format string)
   /tank/left/camera_info, /tank/right/camera_info   sensor_msgs/CameraInfo (right P: Tx = -fx B)
   /truth/markers      wave_stereo_msgs/MarkerArray: true sphere centres (lab frame "tank", m) and the
                       water elevation at each floating marker (what a perfect floating gauge reads)
@@ -9,12 +11,16 @@ Topics (bag time = capture stamp):
                       elevation there (m)
 The run starts with ``still_s`` seconds of still water (the recording a lab makes before the
 wavemaker starts, from which the gauge node fits the still-water plane), then the waves.
+
+Frames are rendered and written one at a time into 64 MB zstd chunks (BagWriter large_chunks):
+memory does not grow with the length of the scene (docs/tank.md#streaming-tank-simulator).
 """
 
 from __future__ import annotations
 
 import argparse
 import sys
+import time
 from pathlib import Path
 
 import numpy as np
@@ -22,19 +28,20 @@ from geometry_msgs.msg import Point, PointStamped
 from rclpy.serialization import serialize_message
 from std_msgs.msg import Header
 
-from wave_perception.bag.bagio import BagWriter, compact_bag, reliable_qos, sensor_data_qos
-from wave_perception.ros.images import array_to_image, camera_info_msg
+from wave_perception.bag.bagio import BagWriter, reliable_qos, sensor_data_qos
+from wave_perception.ros.images import COMPRESSED_FORMATS, array_to_compressed, array_to_image, camera_info_msg
 from wave_perception.ros.messages import time_from_ns as stamp
 from wave_perception.sim.tank import TankScenario, TankSimulation
 from wave_perception.stereo.calibration import CameraCalibration
 from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
 
-TANK_TOPICS = (
-    ('/tank/left/image_raw', 'sensor_msgs/msg/Image'),
-    ('/tank/right/image_raw', 'sensor_msgs/msg/Image'),
-    ('/tank/left/camera_info', 'sensor_msgs/msg/CameraInfo'),
-    ('/tank/right/camera_info', 'sensor_msgs/msg/CameraInfo'),
-)
+IMAGE_FORMATS = ('raw', *COMPRESSED_FORMATS)  # --image-format choices
+
+
+def image_topic(side: str, image_format: str) -> str:
+    """The bag topic of one camera's images: image_raw, or image_transport's .../compressed."""
+    base = f'/tank/{side}/image_raw'
+    return base if image_format == 'raw' else f'{base}/compressed'
 
 
 def _calibration(frame, which: str, frame_id: str) -> CameraCalibration:
@@ -47,11 +54,24 @@ def _calibration(frame, which: str, frame_id: str) -> CameraCalibration:
 
 
 def write_tank_bag(
-    scenario: TankScenario, out: Path, still_s: float = 1.0, compact: bool = True, progress: bool = True
+    scenario: TankScenario,
+    out: Path,
+    still_s: float = 1.0,
+    progress: bool = True,
+    image_format: str = 'raw',
+    jpeg_quality: int = 95,
 ) -> dict[str, int]:
-    """Render ``still_s`` s of still water then the scenario into the bag ``out``; topic counts."""
+    """Render ``still_s`` s of still water then the scenario into the bag ``out``; topic counts.
+
+    ``image_format`` 'raw' (sensor_msgs/Image rgb8) or 'jpeg'/'png' (CompressedImage,
+    ``jpeg_quality`` 1..100). Frames are written as they are rendered.
+    """
     if still_s < 0:
         raise ValueError(f'still must be >= 0 s, got {still_s}')
+    if image_format not in IMAGE_FORMATS:
+        raise ValueError(f'image format must be one of {", ".join(IMAGE_FORMATS)}, got {image_format!r}')
+    if not (1 <= jpeg_quality <= 100):
+        raise ValueError(f'JPEG quality must lie in 1..100, got {jpeg_quality}')
     n_still = int(round(still_s * scenario.fps))
     dt_ns = round(1e9 / scenario.fps)
     runs = []
@@ -60,9 +80,20 @@ def write_tank_bag(
     runs.append((TankSimulation(scenario), scenario.n_frames, n_still * dt_ns))
     total = n_still + scenario.n_frames
     sensor, reliable = [sensor_data_qos()], [reliable_qos()]
-    with BagWriter(out, compress=True) as bag:
-        for topic, msgtype in TANK_TOPICS:
-            bag.add_topic(topic, msgtype, sensor)
+    image_type = 'sensor_msgs/msg/Image' if image_format == 'raw' else 'sensor_msgs/msg/CompressedImage'
+    left_topic, right_topic = image_topic('left', image_format), image_topic('right', image_format)
+
+    def image_msg(array, header):
+        if image_format == 'raw':
+            return array_to_image(array, 'rgb8', header)
+        return array_to_compressed(array, 'rgb8', image_format, jpeg_quality, header)
+
+    started = time.perf_counter()
+    with BagWriter(out, compress=True, large_chunks=True) as bag:
+        for topic in (left_topic, right_topic):
+            bag.add_topic(topic, image_type, sensor)
+        for side in ('left', 'right'):
+            bag.add_topic(f'/tank/{side}/camera_info', 'sensor_msgs/msg/CameraInfo', sensor)
         bag.add_topic('/truth/markers', 'wave_stereo_msgs/msg/MarkerArray', reliable)
         bag.add_topic('/truth/probe', 'geometry_msgs/msg/PointStamped', reliable)
         done = 0
@@ -72,8 +103,8 @@ def write_tank_bag(
                 lh = Header(stamp=stamp(t_ns), frame_id='tank_left_optical')
                 rh = Header(stamp=stamp(t_ns), frame_id='tank_right_optical')
                 th = Header(stamp=stamp(t_ns), frame_id='tank')
-                bag.write('/tank/left/image_raw', t_ns, serialize_message(array_to_image(frame.left, 'rgb8', lh)))
-                bag.write('/tank/right/image_raw', t_ns, serialize_message(array_to_image(frame.right, 'rgb8', rh)))
+                bag.write(left_topic, t_ns, serialize_message(image_msg(frame.left, lh)))
+                bag.write(right_topic, t_ns, serialize_message(image_msg(frame.right, rh)))
                 bag.write(
                     '/tank/left/camera_info',
                     t_ns,
@@ -115,12 +146,10 @@ def write_tank_bag(
                     ),
                 )
                 done += 1
-                if progress and (done % 30 == 0 or done == total):
-                    print(f'wave sim tank: frame {done}/{total}', file=sys.stderr)
+                if progress and (done % 300 == 0 or done == total):
+                    rate = done / max(time.perf_counter() - started, 1e-9)
+                    print(f'wave sim tank: frame {done}/{total} ({rate:.1f} frames/s)', file=sys.stderr)
         counts = dict(bag.counts)
-        path = bag.path
-    if compact:
-        compact_bag(path)
     return counts
 
 
@@ -140,10 +169,19 @@ def tank_main(argv: list[str]) -> int:
     p.add_argument('--small', action='store_true', help='960x540 images instead of 1920x1080')
     p.add_argument('--noise', type=float, default=2.0, help='sensor noise, grey levels 1-sigma (default 2)')
     p.add_argument('--seed', type=int, default=0)
+    p.add_argument(
+        '--image-format',
+        choices=IMAGE_FORMATS,
+        default='raw',
+        help='raw: sensor_msgs/Image rgb8; jpeg or png: sensor_msgs/CompressedImage on .../image_raw/compressed',
+    )
+    p.add_argument('--jpeg-quality', type=int, default=95, help='JPEG quality 1..100 (default 95)')
     p.add_argument('--out', type=Path, required=True, help='bag directory to create')
     args = p.parse_args(argv)
     if args.out.exists():
         raise ValueError(f'{args.out}: exists already, not overwriting')
+    if not (1 <= args.jpeg_quality <= 100):
+        raise ValueError(f'--jpeg-quality must lie in 1..100, got {args.jpeg_quality}')
     scenario = TankScenario(
         hs_m=args.hs,
         tp_s=args.tp,
@@ -156,7 +194,13 @@ def tank_main(argv: list[str]) -> int:
         seed=args.seed,
         start_ns=1_767_225_600_000_000_000,
     )
-    counts = write_tank_bag(scenario, args.out, args.still)
+    started = time.perf_counter()
+    counts = write_tank_bag(scenario, args.out, args.still, image_format=args.image_format, jpeg_quality=args.jpeg_quality)
+    elapsed = time.perf_counter() - started
     size = sum(f.stat().st_size for f in args.out.iterdir()) / 1e6
-    print(f'wrote {args.out} ({size:.1f} MB): ' + ', '.join(f'{t} {n}' for t, n in sorted(counts.items())))
+    frames = max(counts.values(), default=0)
+    print(
+        f'wrote {args.out} ({size:.1f} MB, {frames} frames in {elapsed:.0f} s, {frames / max(elapsed, 1e-9):.1f} '
+        'frames/s): ' + ', '.join(f'{t} {n}' for t, n in sorted(counts.items()))
+    )
     return 0

@@ -382,3 +382,59 @@ def test_top_edge_centre_ignores_a_hidden_bottom():
     assert cut.v < v - 0.5  # the centroid rises with the hidden part
     assert abs(cut.v_top - v) < 0.05  # the top edge does not
     assert cut.weight < 0.8 * full.weight
+
+
+def test_online_tracker_memory_is_bounded_on_a_long_looped_run():
+    """Online use (pop_final() after every frame) holds 2 (max_gap + 1) frames however long the
+    run, and still publishes exactly the offline series: 12 s from a 1.5 s clip played forward and
+    back (the markers move continuously), M5 hidden for 9 frames of each pass (LOST) and one frame
+    in 100 never arriving (a missing frame, interpolated)."""
+    sc = TankScenario(small=True, duration_s=1.5, hidden=((M5, 0.5, 0.77),))
+    sim = TankSimulation(sc)
+    params = TrackerParams.small_images()
+    still, _, _ = _run(TankSimulation(TankScenario(small=True, duration_s=1.0).still()), 10, params=params)
+    plane = still.calibrate_still_water()
+    clip = [
+        (f.left.copy(), f.right.copy(), f.marker_eta.copy(), f.visible.copy(), f.K_left, f.P_right)
+        for f in sim.frames()
+    ]
+    order = list(range(len(clip))) + list(range(len(clip) - 2, 0, -1))  # ping-pong: no jump at the loop
+    n_total = 360
+    online = MarkerTracker(clip[0][4], clip[0][5], params=params, plane=plane)
+    offline = MarkerTracker(clip[0][4], clip[0][5], params=params, plane=plane)
+    dt = round(1e9 / sc.fps)
+    chunks, truth_eta, truth_vis, arrived, most = [], [], [], [], 0
+    for k in range(n_total):
+        left, right, eta, vis, _, _ = clip[order[k % len(order)]]
+        truth_eta.append(eta)
+        truth_vis.append(vis)
+        arrived.append(k % 100 != 50)
+        if not arrived[-1]:
+            continue
+        for tr in (online, offline):
+            tr.fill_missing_frames(k * dt)
+            tr.update(left, right, k * dt)
+        c = online.pop_final()
+        if c is not None:
+            chunks.append(c)
+        most = max(most, online.buffered_frames)
+        assert online.buffered_frames <= 2 * (params.max_gap + 1)
+    assert online.n_frames == offline.n_frames == n_total
+    assert offline.buffered_frames == n_total and most == 2 * (params.max_gap + 1)
+    assert all(len(t.areas) <= 150 for side in online.tracks for t in side)
+    ref = offline.series()
+    got_status = np.concatenate([c.status for c in chunks])
+    n_out = len(got_status)
+    assert n_out == n_total - (params.max_gap + 1)
+    np.testing.assert_array_equal(got_status, ref.status[:n_out])
+    got_eta = np.concatenate([c.elevation for c in chunks])
+    np.testing.assert_allclose(got_eta, ref.elevation[:n_out], equal_nan=True)
+    assert chunks[-1].n_counted == n_out
+    truth_eta, truth_vis = np.array(truth_eta)[:n_out], np.array(truth_vis)[:n_out]
+    never = ~np.array(arrived)[:n_out]
+    assert (got_status[never] != STATUS_MEASURED).all()  # missing, not invisible
+    assert (got_status[never] == STATUS_INTERPOLATED).mean() > 0.8
+    assert (got_status[~truth_vis[:, M5], M5] == STATUS_LOST).all()
+    ok = got_status == STATUS_MEASURED
+    err = got_eta[ok] - truth_eta[ok]
+    assert np.sqrt(np.mean(err**2)) < 4e-3  # m; small images: 3.2 mm RMS at the far row (docs/tank.md)

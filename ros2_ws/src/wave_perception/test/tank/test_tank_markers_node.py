@@ -1,17 +1,20 @@
-"""The tank marker node as an adapter: search boxes from YAML, frames that never arrive, bad boxes."""
+"""The tank marker node as an adapter: search boxes from YAML, frames that never arrive, bad boxes,
+compressed images and corrupt frames."""
 
 from __future__ import annotations
 
 from pathlib import Path
 
+import cv2
 import numpy as np
 import pytest
 import yaml
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 
 from wave_perception.bag.bagio import open_bag
+from wave_perception.ros.images import array_to_compressed, image_to_array
 from wave_perception.tank.tank_markers_node import TankMarkersNode
 from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
 
@@ -65,3 +68,47 @@ def test_bad_box_file_is_one_clear_error(ros, tmp_path):
     path.write_text('M1: {left: [10, 20]}\n')
     with pytest.raises(ValueError, match='right'):
         TankMarkersNode(parameter_overrides=[Parameter('boxes_file', value=str(path))])
+
+
+def test_jpeg_frames_are_tracked_and_a_corrupt_frame_is_a_missing_one(ros, messages):
+    """bags/tank as image_transport's compressed topics (JPEG, quality 95); frame 80's left
+    image truncated and frame 81's a 16-bit PNG: both counted, the node keeps going, and they are
+    missing frames for the tracker (interpolated), not holes in the published series."""
+    node = TankMarkersNode()
+    got = []
+    node.pub.publish = got.append
+    frame = -1
+    for topic, data in messages:
+        if topic == '/tank/right/camera_info':
+            node._on_info(deserialize_message(data, CameraInfo))
+        elif topic in ('/tank/left/image_raw', '/tank/right/image_raw'):
+            side = topic.split('/')[2]
+            frame += side == 'left'
+            raw = deserialize_message(data, Image)
+            msg = array_to_compressed(image_to_array(raw), 'rgb8', 'jpeg', 95, raw.header)
+            if frame == 80 and side == 'left':
+                msg.data = bytes(msg.data)[: len(msg.data) // 2]
+            if frame == 81 and side == 'right':
+                _, png = cv2.imencode('.png', image_to_array(raw).astype(np.uint16) * 256)
+                msg = CompressedImage(header=raw.header, format='rgb8; png compressed bgr8', data=png.tobytes())
+            node._on_image(side, msg)
+    truth = {
+        m.header.stamp.sec * 10**9 + m.header.stamp.nanosec: m
+        for m in (deserialize_message(d, MarkerArray) for t, d in messages if t == '/truth/markers')
+    }
+    stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got]
+    assert stamps == sorted(truth)[: len(stamps)] and len(stamps) == frame + 1 - 6  # every frame, max_gap + 1 late
+    status = np.array([[m.status for m in msg.markers] for msg in got])
+    assert (status[80:82] == MarkerObservation.STATUS_INTERPOLATED).all()
+    reasons = {reason: n for (_, reason), n in node.drops.counts.items()}
+    assert sorted(reasons.values()) == [1, 1], reasons
+    assert any('truncated' in r for r in reasons) and any('16-bit' in r for r in reasons)
+    # JPEG at quality 95 costs little: every marker's elevation within 6 mm RMS of the truth, the
+    # bound the raw bag meets end to end (tests/test_tank_e2e.py)
+    err = np.array(
+        [[m.elevation - t.elevation for m, t in zip(msg.markers, truth[s].markers)] for msg, s in zip(got, stamps)]
+    )
+    ok = status == MarkerObservation.STATUS_MEASURED
+    for j in range(err.shape[1]):
+        assert np.sqrt(np.mean(err[ok[:, j], j] ** 2)) < 6e-3, j
+    node.destroy_node()

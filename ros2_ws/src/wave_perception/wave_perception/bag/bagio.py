@@ -385,4 +385,3 @@ class BagWriter:
 
     def __exit__(self, *exc: object) -> None:
         self.close()
-

@@ -83,15 +83,24 @@ def array_to_image(array: np.ndarray, encoding: str, header: Header | None = Non
 
 #: image formats a CompressedImage can hold here -> the file extension OpenCV encodes with
 COMPRESSED_FORMATS = {'jpeg': '.jpg', 'png': '.png'}
+#: JPEG chroma subsampling: '444' full colour resolution; '420' (OpenCV's and so image_transport's
+#: default) halves it in both directions, which moves the centroids of few-pixel red markers
+JPEG_CHROMA = ('444', '420')
 
 
 def array_to_compressed(
-    array: np.ndarray, encoding: str, fmt: str, jpeg_quality: int = 95, header: Header | None = None
+    array: np.ndarray,
+    encoding: str,
+    fmt: str,
+    jpeg_quality: int = 95,
+    header: Header | None = None,
+    jpeg_chroma: str = '444',
 ) -> CompressedImage:
     """A CompressedImage of an 8-bit colour ``array`` (``encoding`` rgb8 or bgr8) as JPEG or PNG.
 
     ``format`` is written as image_transport's compressed publisher writes it
-    (``rgb8; jpeg compressed bgr8``); ``jpeg_quality`` 1..100 (ignored for PNG).
+    (``rgb8; jpeg compressed bgr8``); ``jpeg_quality`` 1..100 and ``jpeg_chroma`` (see
+    JPEG_CHROMA) are ignored for PNG.
     """
     import cv2
 
@@ -101,11 +110,17 @@ def array_to_compressed(
         raise ImageError(f'compressing needs rgb8 or bgr8, got {encoding!r}')
     if not (1 <= int(jpeg_quality) <= 100):
         raise ImageError(f'JPEG quality must lie in 1..100, got {jpeg_quality}')
+    if jpeg_chroma not in JPEG_CHROMA:
+        raise ImageError(f'JPEG chroma subsampling must be one of {", ".join(JPEG_CHROMA)}, got {jpeg_chroma!r}')
     arr = np.asarray(array)
     if arr.dtype != np.uint8 or arr.ndim != 3 or arr.shape[2] != 3:
         raise ImageError(f'compressing needs an HxWx3 uint8 array, got {arr.dtype} {arr.shape}')
     bgr = arr[..., ::-1] if encoding == 'rgb8' else arr
-    opts = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality)] if fmt == 'jpeg' else [cv2.IMWRITE_PNG_COMPRESSION, 3]
+    if fmt == 'jpeg':
+        sampling = {'444': cv2.IMWRITE_JPEG_SAMPLING_FACTOR_444, '420': cv2.IMWRITE_JPEG_SAMPLING_FACTOR_420}
+        opts = [cv2.IMWRITE_JPEG_QUALITY, int(jpeg_quality), cv2.IMWRITE_JPEG_SAMPLING_FACTOR, sampling[jpeg_chroma]]
+    else:
+        opts = [cv2.IMWRITE_PNG_COMPRESSION, 3]
     ok, buf = cv2.imencode(COMPRESSED_FORMATS[fmt], np.ascontiguousarray(bgr), opts)
     if not ok:
         raise ImageError(f'OpenCV could not encode a {arr.shape} image as {fmt}')
@@ -137,14 +152,25 @@ def compressed_to_rgb(msg: CompressedImage) -> np.ndarray:
         raise ImageError(f'unsupported compressed format {msg.format!r} (want jpeg or png)')
     data = np.frombuffer(msg.data, dtype=np.uint8)
     if not _complete(data, fmt):
-        raise ImageError(f'truncated or corrupt {fmt} frame ({data.size} bytes)')
+        raise ImageError(f'truncated or corrupt {fmt} frame (no end marker)')
     img = cv2.imdecode(data, cv2.IMREAD_UNCHANGED)
     if img is None:
-        raise ImageError(f'corrupt {fmt} frame ({data.size} bytes): OpenCV cannot decode it')
+        raise ImageError(f'corrupt {fmt} frame: OpenCV cannot decode it')
     if img.dtype != np.uint8 or img.ndim != 3 or img.shape[2] != 3:
         depth = f'{img.dtype.itemsize * 8}-bit, {1 if img.ndim == 2 else img.shape[2]} channel(s)'
         raise ImageError(f'{fmt} frame is {depth}: need 8-bit colour (3 channels)')
     return cv2.cvtColor(img, cv2.COLOR_BGR2RGB)  # OpenCV decodes to BGR, whatever the source encoding
+
+
+def colour_to_rgb(msg: Image | CompressedImage) -> np.ndarray:
+    """HxWx3 uint8 RGB pixels of an rgb8/bgr8 Image or a JPEG/PNG CompressedImage; ImageError
+    (one line) for anything else."""
+    if isinstance(msg, CompressedImage):
+        return compressed_to_rgb(msg)
+    if msg.encoding not in ('rgb8', 'bgr8'):
+        raise ImageError(f'need a colour image (rgb8/bgr8), got {msg.encoding}')
+    arr = image_to_array(msg)
+    return np.ascontiguousarray(arr[..., ::-1]) if msg.encoding == 'bgr8' else arr
 
 
 def to_gray(image: np.ndarray, encoding: str) -> np.ndarray:

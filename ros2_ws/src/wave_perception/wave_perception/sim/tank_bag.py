@@ -29,7 +29,13 @@ from rclpy.serialization import serialize_message
 from std_msgs.msg import Header
 
 from wave_perception.bag.bagio import BagWriter, reliable_qos, sensor_data_qos
-from wave_perception.ros.images import COMPRESSED_FORMATS, array_to_compressed, array_to_image, camera_info_msg
+from wave_perception.ros.images import (
+    COMPRESSED_FORMATS,
+    JPEG_CHROMA,
+    array_to_compressed,
+    array_to_image,
+    camera_info_msg,
+)
 from wave_perception.ros.messages import time_from_ns as stamp
 from wave_perception.sim.tank import TankScenario, TankSimulation
 from wave_perception.stereo.calibration import CameraCalibration
@@ -60,11 +66,12 @@ def write_tank_bag(
     progress: bool = True,
     image_format: str = 'raw',
     jpeg_quality: int = 95,
+    jpeg_chroma: str = '444',
 ) -> dict[str, int]:
     """Render ``still_s`` s of still water then the scenario into the bag ``out``; topic counts.
 
     ``image_format`` 'raw' (sensor_msgs/Image rgb8) or 'jpeg'/'png' (CompressedImage,
-    ``jpeg_quality`` 1..100). Frames are written as they are rendered.
+    ``jpeg_quality`` 1..100, ``jpeg_chroma`` '444' or '420'). Frames are written as they are rendered.
     """
     if still_s < 0:
         raise ValueError(f'still must be >= 0 s, got {still_s}')
@@ -86,7 +93,7 @@ def write_tank_bag(
     def image_msg(array, header):
         if image_format == 'raw':
             return array_to_image(array, 'rgb8', header)
-        return array_to_compressed(array, 'rgb8', image_format, jpeg_quality, header)
+        return array_to_compressed(array, 'rgb8', image_format, jpeg_quality, header, jpeg_chroma)
 
     started = time.perf_counter()
     with BagWriter(out, compress=True, large_chunks=True) as bag:
@@ -176,6 +183,19 @@ def tank_main(argv: list[str]) -> int:
         help='raw: sensor_msgs/Image rgb8; jpeg or png: sensor_msgs/CompressedImage on .../image_raw/compressed',
     )
     p.add_argument('--jpeg-quality', type=int, default=95, help='JPEG quality 1..100 (default 95)')
+    p.add_argument(
+        '--jpeg-chroma',
+        choices=JPEG_CHROMA,
+        default='444',
+        help="JPEG chroma subsampling (default 444; 420, image_transport's, costs accuracy: docs/tank.md)",
+    )
+    p.add_argument(
+        '--temporal-noise',
+        choices=('patches', 'full'),
+        default='patches',
+        help='fresh sensor noise per frame only around the markers (default, fast) or over the whole frame '
+        '(as a real camera: bags compress far less)',
+    )
     p.add_argument('--out', type=Path, required=True, help='bag directory to create')
     args = p.parse_args(argv)
     if args.out.exists():
@@ -191,11 +211,19 @@ def tank_main(argv: list[str]) -> int:
         fps=args.rate,
         small=args.small,
         noise_sigma=args.noise,
+        temporal_noise=args.temporal_noise,
         seed=args.seed,
         start_ns=1_767_225_600_000_000_000,
     )
     started = time.perf_counter()
-    counts = write_tank_bag(scenario, args.out, args.still, image_format=args.image_format, jpeg_quality=args.jpeg_quality)
+    counts = write_tank_bag(
+        scenario,
+        args.out,
+        args.still,
+        image_format=args.image_format,
+        jpeg_quality=args.jpeg_quality,
+        jpeg_chroma=args.jpeg_chroma,
+    )
     elapsed = time.perf_counter() - started
     size = sum(f.stat().st_size for f in args.out.iterdir()) / 1e6
     frames = max(counts.values(), default=0)

@@ -15,7 +15,9 @@ Algorithm module (numpy/OpenCV/scipy, no rclpy). Per frame and camera:
 6. the still-water plane (SVD fit to the markers' mean positions in a still recording) is the
    lab z = 0; fitted to the centres, so a marker's lab z is the water elevation at it;
 7. gap filling (series(), or pop_final() online, max_gap + 1 frames late): gaps of up to max_gap
-   frames are interpolated (STATUS_INTERPOLATED), longer ones are STATUS_LOST (NaN).
+   frames are interpolated (STATUS_INTERPOLATED), longer ones are STATUS_LOST (NaN). Offline the
+   tracker keeps every frame's pixels for series(); online, pop_final() releases the frames no
+   later call can need, so a tracker of any run length holds 2 (max_gap + 1) frames after each pop_final().
 
 Frames: camera = left rectified optical frame (x right, y down, z forward, m); lab = "tank" (x
 along the ground away from the cameras, y left, z up, m, origin on the plane below the baseline
@@ -26,6 +28,7 @@ crest flattening, sim/tank.py). Measured accuracy against the simulator's truth:
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import cv2
@@ -608,9 +611,14 @@ class MarkerTracker:
             if bl.shape != br.shape or len(bl) == 0:
                 raise ValueError('MarkerTracker: boxes_left and boxes_right must both be (m, 2), m >= 1')
             self.tracks = [[_Track(u, v, None) for u, v in bl], [_Track(u, v, None) for u, v in br]]
+        # Per-frame buffers from frame self._base on (absolute frame indices count from the first
+        # frame of the run); pop_final() releases the frames before the window it can still need.
+        self._base = 0
         self._stamps: list[int] = []
         self._uv: list[np.ndarray] = []  # (2, m, 2) per frame, NaN when missing
         self._failures: list[tuple[np.ndarray, np.ndarray]] = []  # cumulative (left, right) per frame
+        self._recent_stamps: deque[int] = deque(maxlen=10)  # the camera period, fill_missing_frames()
+        self._last_failures: tuple[np.ndarray, np.ndarray] | None = None  # cumulative up to the newest frame
         self._method = {'colour': 0, 'hough': 0}
         self._popped = 0  # frames already returned by pop_final()
 
@@ -618,6 +626,17 @@ class MarkerTracker:
     @property
     def n_markers(self) -> int:
         return 0 if self.tracks is None else len(self.tracks[0])
+
+    @property
+    def n_frames(self) -> int:
+        """Frames recorded so far (processed, skipped or missing), from the first of the run."""
+        return self._base + len(self._uv)
+
+    @property
+    def buffered_frames(self) -> int:
+        """Frames whose pixel positions are held: all of them offline; online, 2 (max_gap + 1)
+        after each pop_final(), plus the frames recorded since."""
+        return len(self._uv)
 
     @property
     def names(self) -> list[str]:
@@ -724,14 +743,13 @@ class MarkerTracker:
                 raise ValueError(f'MarkerTracker.update: {name} must be RGB uint8, got {im.dtype} {im.shape}')
         if left.shape != right.shape:
             raise ValueError(f'MarkerTracker.update: image sizes differ {left.shape} vs {right.shape}')
-        if self._stamps and stamp_ns <= self._stamps[-1]:
-            raise ValueError(f'MarkerTracker.update: stamp {stamp_ns} ns not after {self._stamps[-1]} ns')
+        if self._recent_stamps and stamp_ns <= self._recent_stamps[-1]:
+            raise ValueError(f'MarkerTracker.update: stamp {stamp_ns} ns not after {self._recent_stamps[-1]} ns')
         if self.tracks is None:
             self.initialise(left, right)
         uvl = self._track_camera(left, self.tracks[0])
         uvr = self._track_camera(right, self.tracks[1])
-        self._stamps.append(int(stamp_ns))
-        self._append_frame(np.stack([uvl, uvr]))
+        self._append_frame(int(stamp_ns), np.stack([uvl, uvr]))
         return self._points(uvl, uvr)
 
     def skip(self, stamp_ns: int) -> None:
@@ -741,24 +759,32 @@ class MarkerTracker:
         short (<= max_gap frames) and marks it LOST when not, exactly as for a marker that
         was not found; the failure counts include it.
         """
-        if self._stamps and stamp_ns <= self._stamps[-1]:
-            raise ValueError(f'MarkerTracker.skip: stamp {stamp_ns} ns not after {self._stamps[-1]} ns')
+        if self._recent_stamps and stamp_ns <= self._recent_stamps[-1]:
+            raise ValueError(f'MarkerTracker.skip: stamp {stamp_ns} ns not after {self._recent_stamps[-1]} ns')
         if self.tracks is None:
             raise ValueError('MarkerTracker.skip: no marker initialised yet')
-        m = self.n_markers
-        self._stamps.append(int(stamp_ns))
-        self._append_frame(np.full((2, m, 2), np.nan))
+        self._append_frame(int(stamp_ns), np.full((2, self.n_markers, 2), np.nan))
         for side in self.tracks:
             for t in side:
                 t.missed += 1
 
-    def _append_frame(self, uv: np.ndarray) -> None:
-        """Store one frame's (2, m, 2) positions and the running failure counts up to it
+    def _append_frame(self, stamp_ns: int, uv: np.ndarray) -> None:
+        """Store one frame's stamp, (2, m, 2) positions and the running failure counts up to it
         (so that publishing a frame costs the same after an hour as after a second)."""
         missing = np.isnan(uv[:, :, 0]).astype(np.int64)  # (2, m)
-        prev = self._failures[-1] if self._failures else (np.zeros(uv.shape[1], np.int64),) * 2
-        self._failures.append((prev[0] + missing[0], prev[1] + missing[1]))
+        prev = self._last_failures or (np.zeros(uv.shape[1], np.int64),) * 2
+        self._last_failures = (prev[0] + missing[0], prev[1] + missing[1])
+        self._failures.append(self._last_failures)
+        self._stamps.append(stamp_ns)
+        self._recent_stamps.append(stamp_ns)
         self._uv.append(uv)
+
+    def _release_before(self, frame: int) -> None:
+        """Drop the buffered frames before absolute index ``frame`` (online use)."""
+        k = frame - self._base
+        if k > 0:
+            del self._stamps[:k], self._uv[:k], self._failures[:k]
+            self._base = frame
 
     def fill_missing_frames(self, stamp_ns: int) -> int:
         """Before the frame at ``stamp_ns``: record as missing (see :meth:`skip`) the frames the
@@ -767,14 +793,14 @@ class MarkerTracker:
         The period is the shortest stamp step of the last ten frames (frames dropped on the way
         only ever lengthen a step).
         """
-        if len(self._stamps) < 2 or self.tracks is None:
+        if len(self._recent_stamps) < 2 or self.tracks is None:
             return 0
-        recent = np.diff(np.array(self._stamps[-10:], dtype=np.int64))
+        recent = np.diff(np.array(self._recent_stamps, dtype=np.int64))
         period = int(recent.min())
         if period <= 0:
             return 0
-        n_missing = int(round((stamp_ns - self._stamps[-1]) / period)) - 1
-        last = self._stamps[-1]
+        last = self._recent_stamps[-1]
+        n_missing = int(round((stamp_ns - last) / period)) - 1
         for k in range(1, n_missing + 1):
             self.skip(last + k * period)
         return max(n_missing, 0)
@@ -788,10 +814,13 @@ class MarkerTracker:
 
     # --------------------------------------------------------------- results
     def calibrate_still_water(self, first: int = 0, last: int | None = None) -> StillWaterPlane:
-        """Fit the still-water plane to the markers' mean positions over frames [first, last)."""
+        """Fit the still-water plane to the markers' mean positions over frames [first, last)
+        (indices from the first frame of the run; online, call it before pop_final() releases them)."""
         if not self._uv:
             raise ValueError('calibrate_still_water: no frames processed yet')
-        uv = np.array(self._uv[first:last])
+        if first < self._base:
+            raise ValueError(f'calibrate_still_water: frames before {self._base} were released by pop_final()')
+        uv = np.array(self._uv[first - self._base : None if last is None else max(last - self._base, 0)])
         if uv.size == 0:
             raise ValueError('calibrate_still_water: empty frame range')
         X = np.array([self._points(f[0], f[1]) for f in uv])
@@ -805,6 +834,11 @@ class MarkerTracker:
         """All processed frames with short gaps interpolated and long gaps LOST."""
         if not self._uv:
             raise ValueError('MarkerTracker.series: no frames processed yet')
+        if self._base:
+            raise ValueError(
+                f'MarkerTracker.series: frames before {self._base} were released by pop_final() '
+                '(use one or the other: series() offline, pop_final() online)'
+            )
         return self._series(0, len(self._uv), 0)
 
     def pop_final(self) -> MarkerSeries | None:
@@ -814,9 +848,10 @@ class MarkerTracker:
         has then either closed (interpolated if short) or exceeded max_gap
         (LOST).  So a node publishes with a delay of max_gap + 1 frames.
         failures_* are cumulative from the first frame to the last returned.
-        Returns None when no new frame is final.
+        Returns None when no new frame is final.  The frames no later call can
+        need are then released: memory stays bounded however long the run.
         """
-        n = len(self._uv)
+        n = self.n_frames
         last = n - (self.params.max_gap + 1)  # exclusive end of final frames
         if last <= self._popped:
             return None
@@ -825,15 +860,17 @@ class MarkerTracker:
         w0 = max(0, self._popped - self.params.max_gap - 1)
         out = self._series(w0, n, self._popped - w0, last - w0)
         self._popped = last
+        self._release_before(max(0, last - self.params.max_gap - 1))
         return out
 
     def _series(self, w0: int, w1: int, keep0: int, keep1: int | None = None) -> MarkerSeries:
-        """Gap-filled series over frames [w0, w1), returning rows [keep0, keep1) of it."""
-        uv = np.array(self._uv[w0:w1])  # (n, 2, m, 2)
+        """Gap-filled series over absolute frames [w0, w1), returning rows [keep0, keep1) of it."""
+        b0, b1 = w0 - self._base, w1 - self._base
+        uv = np.array(self._uv[b0:b1])  # (n, 2, m, 2)
         n, _, m, _ = uv.shape
         k1 = n if keep1 is None else keep1
         upto = w0 + k1  # failures counted from frame 0
-        fail_l, fail_r = self._failures[upto - 1]
+        fail_l, fail_r = self._failures[upto - 1 - self._base]
         X = np.array([self._points(f[0], f[1]) for f in uv])  # (n, m, 3)
         status = np.full((n, m), STATUS_MEASURED, dtype=np.uint8)
         uvl, uvr = uv[:, 0].copy(), uv[:, 1].copy()
@@ -868,7 +905,7 @@ class MarkerTracker:
             elev = np.full((n, m), np.nan)
         sl = slice(keep0, k1)
         return MarkerSeries(
-            stamps_ns=np.array(self._stamps[w0:w1], dtype=np.int64)[sl],
+            stamps_ns=np.array(self._stamps[b0:b1], dtype=np.int64)[sl],
             names=self.names,
             uv_left=uvl[sl],
             uv_right=uvr[sl],

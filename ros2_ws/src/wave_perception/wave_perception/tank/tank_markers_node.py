@@ -1,11 +1,15 @@
 """tank_markers: floating-marker stereo wave gauges (thin adapter).
 
-Subscribes (sensor-data QoS) to ``tank/{left,right}/image_raw`` and
+Subscribes (sensor-data QoS) to ``tank/{left,right}/image_raw`` (sensor_msgs/Image rgb8/bgr8)
+and/or ``tank/{left,right}/image_raw/compressed`` (sensor_msgs/CompressedImage, JPEG or PNG, as
+image_transport's ``compressed`` transport publishes them; parameter ``image_transport``) and
 ``tank/right/camera_info`` (P: fx, cx, cy and the baseline), pairs them by stamp and runs
 :class:`wave_perception.tank.markers.MarkerTracker`. The recording must start with
 ``still_frames`` frames of still water: the still-water plane (lab z = 0) is fitted from
 them. It then publishes ``tank/markers`` (wave_stereo_msgs/MarkerArray, reliable) for every
 frame, ``max_gap + 1`` frames late (a short gap is then interpolated, a long one LOST).
+A frame that cannot be decoded (truncated or corrupt, a PNG of the wrong depth) is counted,
+warned about in one line and is a missing frame for the tracker, as a frame that never came.
 """
 
 from __future__ import annotations
@@ -17,10 +21,10 @@ import sys
 import numpy as np
 from geometry_msgs.msg import Point
 from rclpy.node import Node
-from sensor_msgs.msg import CameraInfo, Image
+from sensor_msgs.msg import CameraInfo, CompressedImage, Image
 from std_msgs.msg import Header
 
-from wave_perception.ros.images import image_to_array
+from wave_perception.ros.images import ImageError, colour_to_rgb
 from wave_perception.ros.messages import stamp_ns, time_from_ns
 from wave_perception.ros.node import (
     AwaitingInfo,
@@ -94,15 +98,35 @@ class TankMarkersNode(Node):
         if self.still_frames < 1:
             raise ValueError(f'still_frames must be >= 1, got {self.still_frames}')
         self.tracker: MarkerTracker | None = None
+        self._plane_tried = False  # the still-water plane is fitted once, after still_frames frames
         self.info: CameraInfo | None = None
         # the first pair often arrives before the camera_info: it waits for it instead of being lost
         self._waiting_for_info = AwaitingInfo()
         self.sync = input_synchronizer(self)
         self.drops = InputDrops(self)
         self.frames = 0
+        transport = d(
+            'image_transport',
+            'auto',
+            "'raw' (tank/*/image_raw), 'compressed' (tank/*/image_raw/compressed, JPEG/PNG) or 'auto': "
+            'both, the first to arrive is used',
+        )
+        if transport not in ('auto', 'raw', 'compressed'):
+            raise ValueError(f"image_transport must be 'auto', 'raw' or 'compressed', got {transport!r}")
+        self.transport: str | None = None if transport == 'auto' else transport
         sensor = sensor_input_qos(self)
-        self.create_subscription(Image, 'tank/left/image_raw', lambda m: self._on_image('left', m), sensor)
-        self.create_subscription(Image, 'tank/right/image_raw', lambda m: self._on_image('right', m), sensor)
+        for side in ('left', 'right'):
+            if transport in ('auto', 'raw'):
+                self.create_subscription(
+                    Image, f'tank/{side}/image_raw', lambda m, s=side: self._on_image(s, m), sensor
+                )
+            if transport in ('auto', 'compressed'):
+                self.create_subscription(
+                    CompressedImage,
+                    f'tank/{side}/image_raw/compressed',
+                    lambda m, s=side: self._on_image(s, m),
+                    sensor,
+                )
         self.create_subscription(CameraInfo, 'tank/right/camera_info', self._on_info, sensor)
         self.pub = self.create_publisher(MarkerArray, 'tank/markers', stage_qos(self, 50))
 
@@ -128,51 +152,93 @@ class TankMarkersNode(Node):
         for left, right in self._waiting_for_info.release():
             self._process(left, right)
 
-    def _on_image(self, side: str, msg: Image) -> None:
+    @property
+    def topic(self) -> str:
+        """The left image topic in use (named in drop counts and warnings)."""
+        return 'tank/left/image_raw' + ('/compressed' if self.transport == 'compressed' else '')
+
+    def _on_image(self, side: str, msg: Image | CompressedImage) -> None:
+        transport = 'compressed' if isinstance(msg, CompressedImage) else 'raw'
+        if self.transport is None:
+            self.transport = transport
+            self.get_logger().info(f'taking {transport} images ({self.topic})')
+        elif transport != self.transport:
+            self.drops.drop(
+                f'tank/{side}/image_raw' + ('/compressed' if transport == 'compressed' else ''),
+                f'{self.transport} images arrive too; using those',
+            )
+            return
         stamp = stamp_ns(msg.header.stamp)
-        pair = add_to_pair(self.sync, self.drops, 'tank/left/image_raw', side, stamp, msg)
+        pair = add_to_pair(self.sync, self.drops, self.topic, side, stamp, msg)
         if pair is None:
             return
         if self.info is None:
             if self._waiting_for_info.hold((pair.left, pair.right)):
-                self.drops.drop('tank/left/image_raw', 'no tank/right/camera_info yet')
+                self.drops.drop(self.topic, 'no tank/right/camera_info yet')
             return
         self._process(pair.left, pair.right)
 
-    def _process(self, left: Image, right: Image) -> None:
-        topic = 'tank/left/image_raw'
+    def _frame_missing(self, stamp: int, reason: str) -> None:
+        """A pair that came but cannot be used: counted, and a missing frame for the tracker (its
+        markers are interpolated over a short gap, LOST over a long one), so not invisible."""
+        if self.tracker is None or self.tracker.tracks is None:
+            self.drops.drop(self.topic, f'{reason} (before the markers were found)')
+            return
+        self.drops.drop(self.topic, f'{reason}; counted as a missing frame')
+        self._fill_missing(stamp)
+        self.tracker.skip(stamp)
+        self._frame_done()
+
+    def _fill_missing(self, stamp: int) -> None:
+        missing = self.tracker.fill_missing_frames(stamp)
+        if missing:
+            self.drops.drop(self.topic, f'{missing} frame(s) never arrived; counted as missing')
+            self.frames += missing
+
+    def _process(self, left: Image | CompressedImage, right: Image | CompressedImage) -> None:
+        topic = self.topic
+        stamp = stamp_ns(left.header.stamp)
         try:
             if self.info is None:
                 raise ValueError('no tank/right/camera_info yet')
             if self.tracker is None:
                 if self.small == 'auto':
-                    self.params = self._params(small=left.width < 1280)
+                    # a CompressedImage has no width: the camera_info's is the same
+                    self.params = self._params(small=(self.info.width or getattr(left, 'width', 0)) < 1280)
                 P = np.array(self.info.p, float).reshape(3, 4)
                 names, left_boxes, right_boxes = self.boxes or (None, None, None)
                 self.tracker = MarkerTracker(
                     P[:, :3], P, self.params, boxes_left=left_boxes, boxes_right=right_boxes, names=names
                 )
-            a, b = image_to_array(left), image_to_array(right)
-            if left.encoding == 'bgr8':
-                a, b = a[..., ::-1].copy(), b[..., ::-1].copy()
-            elif left.encoding != 'rgb8':
-                raise ValueError(f'marker segmentation needs colour images (rgb8/bgr8), got {left.encoding}')
-            stamp = stamp_ns(left.header.stamp)
-            missing = self.tracker.fill_missing_frames(stamp)
-            if missing:
-                self.drops.drop(topic, f'{missing} frame(s) never arrived; counted as missing')
-                self.frames += missing
+            try:
+                a, b = colour_to_rgb(left), colour_to_rgb(right)
+                size = (self.info.width, self.info.height)
+                if size != (0, 0) and (a.shape[1], a.shape[0]) != size:
+                    raise ImageError(f'image is {a.shape[1]}x{a.shape[0]}, camera_info says {size[0]}x{size[1]}')
+            except ImageError as exc:
+                self._frame_missing(stamp, str(exc))
+                return
+            self._fill_missing(stamp)
             self.tracker.update(a, b, stamp)
         except ValueError as exc:
             self.drops.drop(topic, str(exc))
             return
+        self._frame_done()
+
+    def _frame_done(self) -> None:
+        """One more frame recorded: fit the plane after the still frames, then publish."""
         self.frames += 1
-        if self.frames == self.still_frames:
-            plane = self.tracker.calibrate_still_water(0, self.still_frames)
-            self.get_logger().info(
-                f'still-water plane fitted from {self.still_frames} frames of '
-                f'{self.tracker.n_markers} markers (rms {plane.rms_m * 1000:.1f} mm)'
-            )
+        if self.frames >= self.still_frames and not self._plane_tried:
+            self._plane_tried = True
+            try:
+                plane = self.tracker.calibrate_still_water(0, self.still_frames)
+            except ValueError as exc:
+                self.get_logger().error(f'no still-water plane, elevations stay NaN: {exc}')
+            else:
+                self.get_logger().info(
+                    f'still-water plane fitted from {self.still_frames} frames of '
+                    f'{self.tracker.n_markers} markers (rms {plane.rms_m * 1000:.1f} mm)'
+                )
         if self.frames >= self.still_frames:
             self._publish_final()
 

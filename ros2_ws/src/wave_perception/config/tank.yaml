@@ -10,3 +10,4 @@ tank_sea_state:
   ros__parameters:
     period: 10.0             # s between publications
     min_duration: 20.0       # s of clean series before a sea state
+    depth: 0.32              # m, water depth (Test C): also <marker>_eulerian sea states; 0 = none

@@ -232,9 +232,11 @@ class _Parser(argparse.ArgumentParser):
         raise ValueError(message)
 
 
-def series_from_bag(bag: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+def series_from_bag(bag: str, depth_m: float | None = None) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     """Elevation series of a tank run: each marker of /tank/markers (its longest stretch without
     a LOST frame: a lost marker is never bridged) and the probe of /truth/probe over the same span.
+    With the water depth ``depth_m``, also each marker's series corrected to its mooring point
+    (``<name>_eulerian``, tank/eulerian.py) from its own lab x, y track.
 
     Times in s from the first marker frame, elevations in m.
     """
@@ -242,13 +244,14 @@ def series_from_bag(bag: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     from rclpy.serialization import deserialize_message
 
     from wave_perception.bag.bagio import bag_topics, open_bag
+    from wave_perception.tank.eulerian import eulerian_elevation
     from wave_stereo_msgs.msg import MarkerArray, MarkerObservation
 
     reader = open_bag(bag)
     topics = bag_topics(reader)
     if '/tank/markers' not in topics:
         raise ValueError(f'{bag}: no /tank/markers (record a ./wave run of a tank bag)')
-    marks: dict[str, list[tuple[int, float]]] = {}
+    marks: dict[str, list[tuple[int, float, float, float]]] = {}
     probe: list[tuple[int, float]] = []
     conns = [c for c in reader.connections if c.topic in ('/tank/markers', '/truth/probe')]
     for conn, _, data in reader.messages(connections=conns):
@@ -257,7 +260,8 @@ def series_from_bag(bag: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
             stamp = stamp_ns(msg.header.stamp)
             for m in msg.markers:
                 lost = m.status == MarkerObservation.STATUS_LOST
-                marks.setdefault(m.name, []).append((stamp, float('nan') if lost else m.elevation))
+                eta = float('nan') if lost else m.elevation
+                marks.setdefault(m.name, []).append((stamp, eta, m.position.x, m.position.y))
         else:
             msg = deserialize_message(bytes(data), PointStamped)
             probe.append((stamp_ns(msg.header.stamp), msg.point.z))
@@ -270,9 +274,18 @@ def series_from_bag(bag: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         rows = sorted(marks[name])
         t = (np.array([r[0] for r in rows]) - t0) * 1e-9
         eta = np.array([r[1] for r in rows])
-        pieces = [(tt, ee) for tt, ee in _finite_runs(t, eta)]
-        if pieces:
-            out[name] = max(pieces, key=lambda p: p[0][-1] - p[0][0])
+        runs = list(_finite_runs(eta))
+        if not runs:
+            continue
+        a, b = max(runs, key=lambda ab: t[ab[1] - 1] - t[ab[0]])
+        out[name] = (t[a:b], eta[a:b])
+        if depth_m is not None:
+            xy = np.array([r[2:] for r in rows[a:b]])
+            try:
+                rate = 1.0 / float(np.median(np.diff(t[a:b])))
+                out[f'{name}_eulerian'] = (t[a:b], eulerian_elevation(eta[a:b], xy, rate, depth_m)[0])
+            except ValueError as exc:
+                print(f'{PROG}: {name}: no Eulerian series: {exc}', file=sys.stderr)
     if probe:
         rows = sorted(r for r in probe if t0 <= r[0] <= t1)
         if rows:
@@ -280,13 +293,13 @@ def series_from_bag(bag: str) -> dict[str, tuple[np.ndarray, np.ndarray]]:
     return out
 
 
-def _finite_runs(t: np.ndarray, eta: np.ndarray):
-    """The stretches of (t, eta) without NaN."""
+def _finite_runs(eta: np.ndarray):
+    """(start, end) index ranges of the stretches of eta without NaN, at least 2 long."""
     bad = ~np.isfinite(eta)
     edges = np.flatnonzero(np.diff(np.concatenate([[1], bad.astype(int), [1]])))
     for a, b in zip(edges[::2], edges[1::2]):
         if b - a >= 2:
-            yield t[a:b], eta[a:b]
+            yield int(a), int(b)
 
 
 def _reference(text: str) -> str | float:
@@ -319,6 +332,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument('--unit', default='m', choices=['m', 'mm'], help='table unit')
     p.add_argument('--name', default='elevation', help='series name (default elevation)')
+    p.add_argument(
+        '--depth',
+        type=float,
+        metavar='M',
+        help='with --bag: the water depth, m; adds each marker corrected to its mooring point (<name>_eulerian)',
+    )
     return p
 
 
@@ -329,7 +348,9 @@ def main(argv: list[str] | None = None) -> int:
         if args.csv:
             series = {args.name: series_from_table(read_columns(args.csv), args.column, args.rate)}
         else:
-            series = series_from_bag(args.bag)
+            if args.depth is not None and not (args.depth > 0):
+                raise ValueError(f'--depth must be > 0 m, got {args.depth}')
+            series = series_from_bag(args.bag, args.depth)
         results = {}
         for name, (t, eta) in series.items():
             try:

@@ -61,6 +61,10 @@ BENCHES: dict[str, tuple[str, str]] = {
     'stereo': ('wave_perception.stereo.bench:bench_stereo', 'the disparity node against the bare matcher'),
     'waves': ('wave_perception.waves.bench:bench_waves', 'wave-line detector and tracker time per frame'),
     'tank': ('wave_perception.tank.bench:bench_tank', 'marker gauge frames per second at 1920x1080'),
+    'tank-jpeg': (
+        'wave_perception.tank.bench:bench_tank_jpeg',
+        'marker accuracy against the truth per image format (raw, PNG, JPEG) on a raw tank bag (--bag)',
+    ),
     'soak': (
         'wave_perception.operator.soak:bench_soak',
         'the sea bag looped through the graph: memory, drops, latency',
@@ -100,6 +104,7 @@ def bench_main(argv: list[str]) -> int:
     parser.add_argument('--json', type=Path, help='write the numbers as JSON')
     parser.add_argument('--frames', type=int, default=0, help='frames to time (default per benchmark)')
     parser.add_argument('--minutes', type=float, default=10.0, help='soak: how long to loop the sea bag')
+    parser.add_argument('--bag', help='tank-jpeg: a raw ./wave sim tank bag (default bags/tank)')
     args = parser.parse_args(argv)
     out = _resolve(BENCHES[args.what][0])(args)
     out['cpu_count'] = os.cpu_count()

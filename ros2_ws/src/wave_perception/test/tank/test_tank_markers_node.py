@@ -26,7 +26,9 @@ def messages():
     return [(c.topic, bytes(d)) for c, _, d in open_bag(BAG).messages()]
 
 
-def _feed(node, messages, skip=()):
+def _feed(node, messages, skip=(), convert=None):
+    """The bag's camera messages into the node (frames in ``skip`` left out, each image through
+    ``convert(frame, side, image)`` if given); the MarkerArrays it publishes."""
     got = []
     node.pub.publish = got.append
     frame = -1
@@ -37,7 +39,8 @@ def _feed(node, messages, skip=()):
             side = topic.split('/')[2]
             frame += side == 'left'
             if frame not in skip:
-                node._on_image(side, deserialize_message(data, Image))
+                image = deserialize_message(data, Image)
+                node._on_image(side, convert(frame, side, image) if convert else image)
     return got
 
 
@@ -74,30 +77,25 @@ def test_jpeg_frames_are_tracked_and_a_corrupt_frame_is_a_missing_one(ros, messa
     """bags/tank as image_transport's compressed topics (JPEG, quality 95); frame 80's left
     image truncated and frame 81's a 16-bit PNG: both counted, the node keeps going, and they are
     missing frames for the tracker (interpolated), not holes in the published series."""
+
+    def compress(frame, side, raw):
+        msg = array_to_compressed(image_to_array(raw), 'rgb8', 'jpeg', 95, raw.header)
+        if frame == 80 and side == 'left':
+            msg.data = bytes(msg.data)[: len(msg.data) // 2]
+        if frame == 81 and side == 'right':
+            _, png = cv2.imencode('.png', image_to_array(raw).astype(np.uint16) * 256)
+            msg = CompressedImage(header=raw.header, format='rgb8; png compressed bgr8', data=png.tobytes())
+        return msg
+
     node = TankMarkersNode()
-    got = []
-    node.pub.publish = got.append
-    frame = -1
-    for topic, data in messages:
-        if topic == '/tank/right/camera_info':
-            node._on_info(deserialize_message(data, CameraInfo))
-        elif topic in ('/tank/left/image_raw', '/tank/right/image_raw'):
-            side = topic.split('/')[2]
-            frame += side == 'left'
-            raw = deserialize_message(data, Image)
-            msg = array_to_compressed(image_to_array(raw), 'rgb8', 'jpeg', 95, raw.header)
-            if frame == 80 and side == 'left':
-                msg.data = bytes(msg.data)[: len(msg.data) // 2]
-            if frame == 81 and side == 'right':
-                _, png = cv2.imencode('.png', image_to_array(raw).astype(np.uint16) * 256)
-                msg = CompressedImage(header=raw.header, format='rgb8; png compressed bgr8', data=png.tobytes())
-            node._on_image(side, msg)
+    got = _feed(node, messages, convert=compress)
+    n_frames = sum(t == '/tank/left/image_raw' for t, _ in messages)
     truth = {
         m.header.stamp.sec * 10**9 + m.header.stamp.nanosec: m
         for m in (deserialize_message(d, MarkerArray) for t, d in messages if t == '/truth/markers')
     }
     stamps = [m.header.stamp.sec * 10**9 + m.header.stamp.nanosec for m in got]
-    assert stamps == sorted(truth)[: len(stamps)] and len(stamps) == frame + 1 - 6  # every frame, max_gap + 1 late
+    assert stamps == sorted(truth)[: len(stamps)] and len(stamps) == n_frames - 6  # every frame, max_gap + 1 late
     status = np.array([[m.status for m in msg.markers] for msg in got])
     assert (status[80:82] == MarkerObservation.STATUS_INTERPOLATED).all()
     reasons = {reason: n for (_, reason), n in node.drops.counts.items()}

@@ -19,7 +19,7 @@ The correction is a time warp, from the marker's own series:
   sqrt(m2 / m0): one speed for all frequencies, the approximation of the method.
 Tried first, not kept: the first-order Taylor term eta_L - xi_s d(eta)/ds with the slope from
 k(f) H[eta] per frequency. Short waves ride a long wave's excursion with k xi ~ 1, where the
-Taylor series fails; it halved the error at best and moved H1/3 by +1 to +4 % (docs/tank.md).
+Taylor series fails; it cut the error by 40 % at best and moved H1/3 by +1 to +4 % (docs/tank.md).
 Assumes long-crested waves from one direction (the tank's wavemaker), |d xi_s / dt| < c.
 """
 

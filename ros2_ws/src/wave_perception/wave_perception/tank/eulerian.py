@@ -28,11 +28,19 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from scipy.optimize import brentq
 from scipy.signal import welch
 
-from wave_perception.sim.spectrum import wavenumber
+G = 9.80665  # m/s^2, standard gravity
 
 __all__ = ['EulerianCorrection', 'eulerian_elevation']
+
+
+def phase_speed(f_hz: float, depth_m: float) -> float:
+    """Linear phase speed (m/s) of waves of frequency f_hz in depth_m: w^2 = g k tanh(k h)."""
+    w = 2.0 * math.pi * f_hz
+    k = brentq(lambda k: G * k * math.tanh(k * depth_m) - w * w, 1e-9, 10.0 * w * w / G + 10.0 / depth_m)
+    return w / k
 
 
 def _lowpass(x: np.ndarray, rate_hz: float, f_max: float) -> np.ndarray:
@@ -77,7 +85,7 @@ def eulerian_elevation(
     band = (f > 0) & (f <= 4.0 * fp)
     m0, m2 = np.trapezoid(p[band], f[band]), np.trapezoid(p[band] * f[band] ** 2, f[band])
     fz = math.sqrt(m2 / m0) if m0 > 0 else fp
-    c = 2.0 * math.pi * fz / float(wavenumber(2.0 * math.pi * fz, depth_m))
+    c = phase_speed(fz, depth_m)
     xi = _lowpass(xy - xy.mean(axis=0), rate_hz, 4.0 * fp)
     _, vecs = np.linalg.eigh(xi.T @ xi)
     d = vecs[:, -1]  # principal axis of the excursion: the waves' direction, up to its sign

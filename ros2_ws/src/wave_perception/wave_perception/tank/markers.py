@@ -15,9 +15,8 @@ Algorithm module (numpy/OpenCV/scipy, no rclpy). Per frame and camera:
 6. the still-water plane (SVD fit to the markers' mean positions in a still recording) is the
    lab z = 0; fitted to the centres, so a marker's lab z is the water elevation at it;
 7. gap filling (series(), or pop_final() online, max_gap + 1 frames late): gaps of up to max_gap
-   frames are interpolated (STATUS_INTERPOLATED), longer ones are STATUS_LOST (NaN). Offline the
-   tracker keeps every frame's pixels for series(); online, pop_final() releases the frames no
-   later call can need, so a tracker of any run length holds 2 (max_gap + 1) frames after each pop_final().
+   frames are interpolated (STATUS_INTERPOLATED), longer ones are STATUS_LOST (NaN); online,
+   pop_final() releases the frames no later call can need (memory bounded, docs/tank.md).
 
 Frames: camera = left rectified optical frame (x right, y down, z forward, m); lab = "tank" (x
 along the ground away from the cameras, y left, z up, m, origin on the plane below the baseline

@@ -19,14 +19,18 @@ from wave_stereo_msgs.msg import HorizonLine, TrackedWaveArray
 W, H, FX, B = 320, 180, 220.0, 0.12
 
 
-def _node(**params) -> tuple[WaveLinesNode, list]:
+def _info(node: WaveLinesNode, side: str) -> None:
+    info = CameraInfo(width=W, height=H)
+    info.p = [FX, 0.0, W / 2, -FX * B if side == 'right' else 0.0, 0.0, FX, H / 2, 0.0, 0.0, 0.0, 1.0, 0.0]
+    node._on_info(side, info)
+
+
+def _node(with_infos: bool = True, **params) -> tuple[WaveLinesNode, list]:
     node = WaveLinesNode(parameter_overrides=[Parameter(k, value=v) for k, v in params.items()])
     out: list = []
     node.pub.publish = out.append
-    for side in ('left', 'right'):
-        info = CameraInfo(width=W, height=H)
-        info.p = [FX, 0.0, W / 2, -FX * B if side == 'right' else 0.0, 0.0, FX, H / 2, 0.0, 0.0, 0.0, 1.0, 0.0]
-        node._on_info(side, info)
+    for side in ('left', 'right') if with_infos else ():
+        _info(node, side)
     return node, out
 
 
@@ -108,4 +112,24 @@ def test_no_horizon_node_means_no_wait(ros):
     _imu(node, 5)
     _frame(node, 5)
     assert len(out) == 1 and out[0].reference == TrackedWaveArray.REFERENCE_IMU
+    node.destroy_node()
+
+
+def test_frames_before_the_camera_infos_wait_for_them_in_order(ros):
+    """At the start of a replay the first disparity can come before the best-effort camera_infos:
+    it waits for both, in order, instead of being dropped; beyond the holder's 10, the oldest go."""
+    node, out = _node(with_infos=False, expect_horizon=False)
+    for sec in (1, 2):
+        _frame(node, sec)
+    _info(node, 'left')
+    assert out == [] and node.drops.total == 0  # the right camera_info says which axis the disparity is on
+    _info(node, 'right')
+    assert [m.header.stamp.sec for m in out] == [1, 2] and node.drops.total == 0
+    node.destroy_node()
+    node, out = _node(with_infos=False, expect_horizon=False)
+    for sec in range(1, 13):
+        _frame(node, sec)
+    _info(node, 'left')
+    _info(node, 'right')
+    assert [m.header.stamp.sec for m in out] == list(range(3, 13)) and node.drops.total == 2
     node.destroy_node()

@@ -36,6 +36,7 @@ from wave_perception.geometry.sea_plane import (
 from wave_perception.ros.images import disparity_to_array, image_to_array, to_gray
 from wave_perception.ros.messages import stamp_ns
 from wave_perception.ros.node import (
+    AwaitingInfo,
     InputDrops,
     add_to_pair,
     declare_parameter,
@@ -131,6 +132,9 @@ class WaveLinesNode(Node):
         self.drops = InputDrops(self)
         self.sync = input_synchronizer(self)
         self.infos: dict[str, CameraInfo | None] = {'left': None, 'right': None}
+        # frames that come before both camera_infos (best effort, and on other topics than the
+        # disparity) wait for them, in order, instead of being lost at the start of a replay
+        self._waiting_for_info = AwaitingInfo(maxlen=10)
         sensor = sensor_input_qos(self)
         # left images for source 'rgb', kept as long as a disparity frame can lag behind them
         self.images: deque[Image] = deque(maxlen=backlog)
@@ -169,6 +173,9 @@ class WaveLinesNode(Node):
 
     def _on_info(self, side: str, msg: CameraInfo) -> None:
         self.infos[side] = msg
+        if None not in self.infos.values():
+            for disparity, confidence in self._waiting_for_info.release():
+                self._submit(disparity, confidence)
 
     def _on_horizon(self, msg: HorizonLine) -> None:
         self.motion.add_horizon(stamp_ns(msg.header.stamp), msg.slope, msg.intercept, msg.valid)
@@ -176,7 +183,11 @@ class WaveLinesNode(Node):
         self._flush_waiting()
 
     def _submit(self, disparity: DisparityImage, confidence: Image | None) -> None:
-        """Process a frame now, or keep it (in order) until its horizon has come."""
+        """Process a frame now, or keep it (in order) until both camera_infos and its horizon have come."""
+        if None in self.infos.values():
+            if self._waiting_for_info.hold((disparity, confidence)):
+                self.drops.drop('stereo/disparity', 'no stereo camera_info received yet')
+            return
         self.waiting.add(stamp_ns(disparity.header.stamp), (disparity, confidence), time.monotonic())
         self._flush_waiting()
 

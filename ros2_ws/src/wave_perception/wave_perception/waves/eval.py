@@ -1198,7 +1198,8 @@ def print_table(out: dict) -> None:
                 f'  {k + " s":<8}{a["n_predictions"]:>7}{_fmt(a["precision"], ".2f"):>10}'
                 f'{_fmt(a["median_abs_error_s"], ".2f"):>8}{_fmt(a["recall"], ".2f"):>8}   {b["n_predictions"]:>7}'
                 f'{_fmt(b["precision"], ".2f"):>10}{_fmt(b["median_abs_error_s"], ".2f"):>8}'
-                f'{_fmt(b["recall"], ".2f"):>8}   {_fmt(c.get("precision"), ".2f"):>9}{_fmt(c.get("median_abs_error_s"), ".2f"):>8}'
+                f'{_fmt(b["recall"], ".2f"):>8}   {_fmt(c.get("precision"), ".2f"):>9}'
+                f'{_fmt(c.get("median_abs_error_s"), ".2f"):>8}'
             )
 
 
